@@ -1,0 +1,1 @@
+"""testbed_bringup package."""
