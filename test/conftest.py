@@ -1,0 +1,16 @@
+"""Shared pytest set-up.
+
+Every test run gets its own ROS 2 domain (ROS_DOMAIN_ID in 1..101, derived from the process id)
+and localhost-only discovery, set before any test imports rclpy, so nodes started here (in
+process or as child processes, which inherit the environment) never see another run's graph.
+"""
+import os
+import pathlib
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+CONFIG = REPO / 'config'
+
+if 'TESTBED_KEEP_DOMAIN' not in os.environ:
+    os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 101)
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '1')
