@@ -1,0 +1,1 @@
+"""Serial-level emulators of the testbed hardware (run on pseudo-terminals)."""

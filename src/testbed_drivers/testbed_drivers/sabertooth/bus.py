@@ -1,0 +1,408 @@
+"""Sabertooth driver core: volts -> command values, safety gate and command streaming.
+
+Pure Python (no rclpy); the ROS node only forwards messages and a timer tick to
+:class:`SabertoothDriverCore`. Times are seconds from a monotonic clock (hardware watchdogs
+must not follow simulated ROS time).
+
+Safety rules implemented here (the node adds nothing to them):
+
+* every :meth:`SabertoothDriverCore.step` writes one command per wheel (fixed-rate stream);
+* output is 0 V when there is no command, the command is older than ``command_timeout_s``,
+  the e-stop is active, the last message was rejected (wrong length, NaN/inf), the battery
+  voltage needed for compensation is unknown, or the link has just been (re)opened and no new
+  command has arrived since (a stale non-zero command is never resumed after a reconnect);
+* on every (re)open: set the driver's own serial timeout, then command zero;
+* :meth:`SabertoothDriverCore.shutdown` writes zero to every channel before closing.
+"""
+from dataclasses import dataclass
+import math
+import time
+
+from testbed_drivers.sabertooth import protocol as p
+from testbed_drivers.sabertooth.config import WHEEL_NAMES
+from testbed_drivers.serial_port import SerialPort
+
+
+def clamp(x, lo, hi):
+    """Return ``x`` limited to ``[lo, hi]``."""
+    return lo if x < lo else hi if x > hi else x
+
+
+def volts_to_value(volts, v_ref, voltage_limit_v, full_scale=p.FULL_SCALE):
+    """Map a motor voltage (V) to a signed duty command value.
+
+    ``value = round(clamp(clamp(V, -limit, limit) / V_ref, -1, 1) * full_scale)`` with
+    ``V_ref`` the battery (or fixed compensation) voltage in volts. Returns 0 for a
+    non-finite voltage or a non-positive/unknown reference.
+    """
+    if v_ref is None or not math.isfinite(volts) or not (v_ref > 0):
+        return 0
+    v = clamp(volts, -voltage_limit_v, voltage_limit_v)
+    return int(round(clamp(v / v_ref, -1.0, 1.0) * full_scale))
+
+
+def value_to_volts(value, v_ref, full_scale=p.FULL_SCALE):
+    """Inverse of :func:`volts_to_value` (mean motor voltage in volts for a duty value)."""
+    return value / full_scale * v_ref
+
+
+class CommandGate:
+    """Decides which wheel voltages may be sent (the host-side watchdog and e-stop latch).
+
+    Args:
+        n_wheels: number of wheels (3).
+        command_timeout_s: a command older than this is stale (output zero), seconds.
+
+    """
+
+    def __init__(self, n_wheels, command_timeout_s):
+        self.n = n_wheels
+        self.command_timeout_s = command_timeout_s
+        self._volts = None
+        self._stamp = None
+        self.estop = False
+        self.await_fresh = True     # no command since start / reconnect
+        self.accepted = 0
+        self.rejected = 0
+        self.last_reject_reason = ''
+
+    def accept(self, volts, now):
+        """Take a new command (sequence of volts). Return ``(ok, reason)``.
+
+        A malformed command is counted and rejected and also clears the previous command,
+        so the output is zero until the next valid one.
+        """
+        try:
+            values = [float(v) for v in volts]
+        except (TypeError, ValueError):
+            return self._reject('command is not a sequence of numbers')
+        if len(values) != self.n:
+            return self._reject(f'expected {self.n} voltages (wheels '
+                                f'{", ".join(WHEEL_NAMES[:self.n])}), got {len(values)}')
+        for i, v in enumerate(values):
+            if not math.isfinite(v):
+                return self._reject(f'element {i} (wheel {WHEEL_NAMES[i]}) is {v}')
+        self._volts = tuple(values)
+        self._stamp = now
+        self.await_fresh = False
+        self.accepted += 1
+        return True, ''
+
+    def _reject(self, reason):
+        self.rejected += 1
+        self.last_reject_reason = reason
+        self._volts = None
+        self._stamp = None
+        return False, reason
+
+    def set_estop(self, active):
+        """Latch (True) or clear (False) the e-stop."""
+        self.estop = bool(active)
+
+    def link_restored(self):
+        """The port was (re)opened: forget the old command, wait for a fresh one."""
+        self._volts = None
+        self._stamp = None
+        self.await_fresh = True
+
+    def age_s(self, now):
+        """Age of the last accepted command in seconds (``inf`` if none)."""
+        return math.inf if self._stamp is None else max(0.0, now - self._stamp)
+
+    def output(self, now):
+        """Return ``(volts tuple, reason)``; reason is 'ok' or why the output is zero."""
+        zero = (0.0,) * self.n
+        if self.estop:
+            return zero, 'estop'
+        if self.await_fresh:
+            return zero, 'waiting for a fresh command'
+        if self._volts is None:
+            return zero, 'last command rejected'
+        if now - self._stamp > self.command_timeout_s:
+            return zero, 'command stale'
+        return self._volts, 'ok'
+
+
+@dataclass
+class Telemetry:
+    """Latest read-back value and its monotonic time stamp (seconds)."""
+
+    value: float = math.nan
+    stamp: float = -math.inf
+
+
+class SabertoothBus:
+    """Encodes wheel commands for the configured wheel -> (address, channel) map."""
+
+    def __init__(self, config):
+        self.cfg = config
+        self.crc = config.use_crc
+        self.legacy = config.protocol == 'legacy'
+        self.wheels = list(zip(config.wheel_addresses, config.wheel_channels,
+                               config.wheel_signs))
+
+    def v_ref(self, address, battery_v):
+        """Reference voltage for ``address`` in volts (None when unknown / too low)."""
+        if self.cfg.compensation_mode == 'fixed':
+            return self.cfg.fixed_compensation_v
+        v = battery_v.get(address)
+        if v is None or not math.isfinite(v) or v < self.cfg.min_battery_v:
+            return None
+        return v
+
+    def wheel_values(self, volts, battery_v):
+        """Return the signed duty value per wheel for wheel voltages ``volts`` (V)."""
+        full = p.LEGACY_MAX_DATA if self.legacy else p.FULL_SCALE
+        out = []
+        for (addr, _ch, sign), v in zip(self.wheels, volts):
+            out.append(volts_to_value(sign * v, self.v_ref(addr, battery_v),
+                                      self.cfg.voltage_limit_v, full))
+        return out
+
+    def motor_frames(self, values):
+        """Bytes commanding each wheel's channel to its signed ``values`` entry."""
+        out = bytearray()
+        for (addr, ch, _sign), v in zip(self.wheels, values):
+            if self.legacy:
+                out += p.encode_legacy_motor(addr, ch, v)
+            else:
+                out += p.encode_motor(addr, ch, v, self.crc)
+        return bytes(out)
+
+    def zero_frames(self):
+        """Bytes commanding zero on every mapped channel."""
+        return self.motor_frames([0] * len(self.wheels))
+
+    def timeout_frames(self, timeout_s):
+        """Bytes setting the driver-side serial timeout (seconds) on every address."""
+        out = bytearray()
+        for addr in self.cfg.addresses:
+            if self.legacy:
+                out += p.encode_legacy_timeout(addr, timeout_s)
+            else:
+                out += p.encode_set_timeout(addr, timeout_s, self.crc)
+        return bytes(out)
+
+    def telemetry_requests(self):
+        """List of ``(address, get_type, number)`` polled once per telemetry period."""
+        if self.legacy:
+            return []
+        req = []
+        for addr in self.cfg.addresses:
+            req.append((addr, p.GET_BATTERY, 1))
+            chans = sorted(ch for a, ch, _s in self.wheels if a == addr)
+            for ch in chans:
+                req.append((addr, p.GET_CURRENT, ch))
+            for ch in chans:
+                req.append((addr, p.GET_TEMPERATURE, ch))
+        return req
+
+    def get_frame(self, address, get_type, number):
+        """Bytes of one Get request."""
+        return p.encode_get(address, get_type, p.TYPE_MOTOR, number, self.crc)
+
+
+# Scaled Get replies: battery in 0.1 V, current in 0.1 A, temperature in degC (NOTES 1.6/1.7,
+# the packet-serial scaling is UNCONFIRMED and assumed equal to plain text).
+BATTERY_SCALE_V = 0.1
+CURRENT_SCALE_A = 0.1
+TEMPERATURE_SCALE_C = 1.0
+
+
+class SabertoothDriverCore:
+    """Owns the port, the gate and the bus; call :meth:`step` at ``config.rate_hz``.
+
+    Args:
+        config: a validated :class:`~testbed_drivers.sabertooth.config.SabertoothConfig`.
+        port: a :class:`~testbed_drivers.serial_port.SerialPort` (built from config if None).
+        clock: monotonic clock in seconds.
+
+    """
+
+    GET_REPLY_TIMEOUT_S = 0.1
+
+    def __init__(self, config, port=None, clock=time.monotonic):
+        self.cfg = config.validate()
+        self.clock = clock
+        self.port = port or SerialPort(config.port, config.baud,
+                                       backoff_initial_s=config.reconnect_initial_s,
+                                       backoff_max_s=config.reconnect_max_s, clock=clock)
+        self.bus = SabertoothBus(config)
+        self.gate = CommandGate(len(config.wheel_addresses), config.command_timeout_s)
+        self.decoder = p.PacketDecoder(kinds=('reply',))
+        self.battery_v = {}
+        self.telemetry = {}
+        self._seen_open_count = 0
+        self._was_open = False
+        self._next_telemetry = -math.inf
+        self._get_queue = []
+        self._pending_get = None
+        self._pending_since = 0.0
+        self.packets_sent = 0
+        self.gets_sent = 0
+        self.replies = 0
+        self.get_timeouts = 0
+        self.link_losses = 0
+        self.last_values = [0] * len(config.wheel_addresses)
+        self.last_reason = 'not started'
+
+    # -- inputs -----------------------------------------------------------------------
+    def set_command(self, volts, now=None):
+        """Accept a wheel-voltage command (V, order x, y, z); returns ``(ok, reason)``."""
+        return self.gate.accept(volts, self.clock() if now is None else now)
+
+    def set_estop(self, active):
+        """Latch or clear the e-stop."""
+        self.gate.set_estop(active)
+
+    # -- streaming --------------------------------------------------------------------
+    def _write(self, data, packets):
+        if self.port.write(data):
+            self.packets_sent += packets
+            return True
+        return False
+
+    def _on_open(self, now):
+        self.decoder.reset()
+        self.gate.link_restored()
+        self._pending_get = None
+        self._get_queue = []
+        self._next_telemetry = now
+        self._write(self.bus.timeout_frames(self.cfg.serial_timeout_s), len(self.cfg.addresses))
+        self._write(self.bus.zero_frames(), len(self.bus.wheels))
+
+    def step(self, now=None):
+        """One command period: reconnect if needed, write the command, poll telemetry."""
+        now = self.clock() if now is None else now
+        if not self.port.ensure_open(now):
+            if self._was_open:
+                self.link_losses += 1
+                self._was_open = False
+            self.last_values = [0] * len(self.bus.wheels)
+            self.last_reason = 'link down'
+            return
+        if self.port.open_count != self._seen_open_count:
+            self._seen_open_count = self.port.open_count
+            self._was_open = True
+            self._on_open(now)
+        volts, reason = self.gate.output(now)
+        values = self.bus.wheel_values(volts, self.battery_v)
+        if reason == 'ok' and any(v != 0.0 for v in volts) and \
+                any(self.bus.v_ref(a, self.battery_v) is None for a, _c, _s in self.bus.wheels):
+            reason = 'no battery voltage for compensation'
+            values = [0] * len(values)
+        self.last_values, self.last_reason = values, reason
+        if now >= self._next_telemetry:
+            self._next_telemetry = now + self.cfg.telemetry_period_s
+            self._get_queue = self.bus.telemetry_requests()
+            # Periodically re-arm the driver-side timeout (lost on a driver power cycle).
+            self._write(self.bus.timeout_frames(self.cfg.serial_timeout_s),
+                        len(self.cfg.addresses))
+        if not self._write(self.bus.motor_frames(values), len(values)):
+            self._lost()
+            return
+        self._poll_get(now)
+        self._read_replies(now)
+        if not self.port.is_open:
+            self._lost()
+
+    def _lost(self):
+        self.link_losses += 1
+        self._was_open = False
+        self.last_values = [0] * len(self.bus.wheels)
+        self.last_reason = 'link down'
+
+    def _poll_get(self, now):
+        if self._pending_get is not None:
+            if now - self._pending_since < self.GET_REPLY_TIMEOUT_S:
+                return
+            self.get_timeouts += 1
+            self._pending_get = None
+        if not self._get_queue:
+            return
+        req = self._get_queue.pop(0)
+        if self._write(self.bus.get_frame(*req), 1):
+            self.gets_sent += 1
+            self._pending_get = req
+            self._pending_since = now
+
+    def _read_replies(self, now):
+        data = self.port.read()
+        if not data:
+            return
+        for pkt in self.decoder.feed(data):
+            self.replies += 1
+            key = (pkt.address, pkt.subtype, pkt.number)
+            if self._pending_get == key:
+                self._pending_get = None
+            if pkt.subtype == p.GET_BATTERY:
+                v = pkt.value * BATTERY_SCALE_V
+                self.battery_v[pkt.address] = v
+            elif pkt.subtype == p.GET_CURRENT:
+                v = pkt.value * CURRENT_SCALE_A
+            elif pkt.subtype == p.GET_TEMPERATURE:
+                v = pkt.value * TEMPERATURE_SCALE_C
+            else:
+                v = float(pkt.value)
+            self.telemetry[key] = Telemetry(v, now)
+
+    def shutdown(self):
+        """Write zero to every channel (best effort) and close the port."""
+        ok = False
+        if self.port.is_open:
+            ok = self._write(self.bus.zero_frames(), len(self.bus.wheels))
+            self.port.flush()
+        self.last_values = [0] * len(self.bus.wheels)
+        self.last_reason = 'shut down'
+        self.port.close()
+        return ok
+
+    # -- reporting --------------------------------------------------------------------
+    def status(self, now=None):
+        """Return ``(level, message, values)``: level 0 OK, 1 WARN, 2 ERROR; values a dict."""
+        now = self.clock() if now is None else now
+        age = self.gate.age_s(now)
+        values = {
+            'link': 'up' if self.port.is_open else 'down',
+            'protocol': self.cfg.protocol,
+            'packets_sent': self.packets_sent,
+            'gets_sent': self.gets_sent,
+            'replies': self.replies,
+            'get_timeouts': self.get_timeouts,
+            'bad_replies': self.decoder.bad_check,
+            'serial_errors': self.port.io_errors + self.port.open_failures,
+            'link_losses': self.link_losses,
+            'reconnects': max(0, self.port.open_count - 1),
+            'rejected_commands': self.gate.rejected,
+            'accepted_commands': self.gate.accepted,
+            'last_command_age_s': 'none' if math.isinf(age) else f'{age:.3f}',
+            'estop': self.gate.estop,
+            'output_state': self.last_reason,
+            'command_values': ' '.join(str(v) for v in self.last_values),
+        }
+        for addr in self.cfg.addresses:
+            t = self.telemetry.get((addr, p.GET_BATTERY, 1))
+            values[f'battery_v_{addr}'] = 'unknown' if t is None else f'{t.value:.1f}'
+            for a, ch, _s in self.bus.wheels:
+                if a != addr:
+                    continue
+                for kind, key, fmt in ((p.GET_CURRENT, 'current_a', '{:.1f}'),
+                                       (p.GET_TEMPERATURE, 'temperature_c', '{:.0f}')):
+                    t = self.telemetry.get((addr, kind, ch))
+                    values[f'{key}_{addr}_m{ch}'] = 'unknown' if t is None \
+                        else fmt.format(t.value)
+        if self.gate.last_reject_reason:
+            values['last_reject_reason'] = self.gate.last_reject_reason
+        if self.port.last_error:
+            values['last_error'] = self.port.last_error
+        if not self.port.is_open:
+            return 2, f'serial link down: {self.port.last_error or "not open"}', values
+        if self.last_reason == 'no battery voltage for compensation':
+            return 1, 'no battery voltage read back (S2 wired? line sharing?); output 0 V', \
+                values
+        if self.gate.estop:
+            return 1, 'e-stop active; output 0 V', values
+        if self.last_reason != 'ok':
+            return 0 if self.last_reason.startswith('waiting') else 1, \
+                f'output 0 V: {self.last_reason}', values
+        return 0, 'streaming commands', values
