@@ -1,0 +1,7 @@
+"""Sensor-microcontroller link: pure protocol and conversion core (no rclpy).
+
+Modules: :mod:`cobs` (framing), :mod:`crc16` (CRC-16/CCITT-FALSE), :mod:`messages` (versioned
+frame layouts), :mod:`parser` (streaming parser with resync), :mod:`gy80` (register -> SI
+conversion, axis maps, calibration), :mod:`encoders` (wheel angle/speed with spike rejection),
+:mod:`clock_sync` (MCU clock -> host clock). The specification is docs/sensor-link-protocol.md.
+"""
