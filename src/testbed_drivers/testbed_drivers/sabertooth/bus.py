@@ -187,9 +187,9 @@ class SabertoothBus:
         """List of ``(address, get_type, number)`` polled once per telemetry period."""
         if self.legacy:
             return []
-        req = []
+        # Batteries first: they gate the battery-compensated output.
+        req = [(addr, p.GET_BATTERY, 1) for addr in self.cfg.addresses]
         for addr in self.cfg.addresses:
-            req.append((addr, p.GET_BATTERY, 1))
             chans = sorted(ch for a, ch, _s in self.wheels if a == addr)
             for ch in chans:
                 req.append((addr, p.GET_CURRENT, ch))
