@@ -232,3 +232,42 @@ def _int32(v: int) -> int:
 def body_to_chip(values, axes) -> np.ndarray:
     """Return ``R_body_chip^T @ values`` (helper for tests)."""
     return rotation_matrix(axes, 'axes').T @ np.asarray(values, float)
+
+
+def main(argv=None):
+    """Stream a slowly turning platform on a pty until Ctrl-C (manual testing of the driver).
+
+    ``python -m testbed_drivers.emulators.virtual_mcu --link /tmp/testbed_sensors`` then run the
+    driver with ``-p port:=/tmp/testbed_sensors``.
+    """
+    import argparse
+    import time
+
+    ap = argparse.ArgumentParser(description=main.__doc__.splitlines()[0])
+    ap.add_argument('--link', default='/tmp/testbed_sensors', help='symlink to the pty slave')
+    ap.add_argument('--rate-hz', type=float, default=200.0, help='sample rate')
+    ap.add_argument('--duration-s', type=float, default=0.0, help='0 = until Ctrl-C')
+    args = ap.parse_args(argv)
+    mcu = VirtualMcu(VirtualMcuConfig(imu_period_us=int(1e6 / args.rate_hz),
+                                      encoder_period_us=int(1e6 / args.rate_hz)),
+                     link_path=args.link)
+    print(f'virtual sensor MCU on {mcu.path} ({mcu.port.slave_path}), {args.rate_hz} Hz')
+    mcu.boot()
+    start = time.monotonic()
+    i = 0
+    try:
+        while not args.duration_s or i / args.rate_hz < args.duration_s:
+            t = i / args.rate_hz
+            yaw_rate = 0.05 * math.sin(0.5 * t)
+            mcu.send_sample(t, gyro_rad_s=(0.0, 0.0, yaw_rate),
+                            wheel_angles_rad=(0.0, 0.0, 20.0 * t))
+            i += 1
+            time.sleep(max(0.0, start + i / args.rate_hz - time.monotonic()))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        mcu.close()
+
+
+if __name__ == '__main__':
+    main()
