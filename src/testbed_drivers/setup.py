@@ -32,6 +32,8 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'sensor_link_driver = testbed_drivers.nodes.sensor_link_driver:main',
+            'virtual_sensor_mcu = testbed_drivers.emulators.virtual_mcu:main',
         ],
     },
 )
