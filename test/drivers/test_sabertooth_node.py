@@ -1,0 +1,300 @@
+"""The real sabertooth_driver node (separate process) over a pty against the virtual Sabertooth.
+
+The driver runs as ``python -m testbed_drivers.nodes.sabertooth_driver`` in a child process
+(inheriting the isolated ROS domain from test/conftest.py); the virtual Sabertooth runs in a
+thread of this process; a peer node here publishes commands and reads /diagnostics.
+Every wait polls with a deadline (robust on a loaded 2-core machine).
+"""
+import pathlib
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from testbed_drivers.emulators.virtual_sabertooth import VirtualSabertooth, VirtualSabertoothPty
+
+pytestmark = pytest.mark.ros
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+PARAMS = REPO / 'config' / 'sabertooth.yaml'
+STARTUP_S = 30.0   # rclpy import + bootstrap re-exec on a loaded machine
+
+
+def wait_for(pred, timeout_s, period_s=0.01):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(period_s)
+    return bool(pred())
+
+
+class Driver:
+    """The driver node in a child process; output collected by a thread."""
+
+    def __init__(self, *params, params_file=True):
+        cmd = [sys.executable, '-m', 'testbed_drivers.nodes.sabertooth_driver', '--ros-args']
+        if params_file:
+            cmd += ['--params-file', str(PARAMS)]
+        for prm in params:
+            cmd += ['-p', prm]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True)
+        self.lines = []
+        self._t = threading.Thread(target=self._pump, daemon=True)
+        self._t.start()
+
+    def _pump(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    @property
+    def output(self):
+        return ''.join(self.lines)
+
+    def wait(self, timeout_s):
+        rc = self.proc.wait(timeout_s)
+        self._t.join(2.0)
+        return rc
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+
+
+class Peer:
+    """In-process rclpy node: publishes wheel voltages / e-stop, records /diagnostics."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from std_msgs.msg import Bool, Float64MultiArray
+        self.rclpy = rclpy
+        self.Float64MultiArray, self.Bool = Float64MultiArray, Bool
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node('sabertooth_test_peer', context=self.ctx)
+        self.cmd_pub = self.node.create_publisher(
+            Float64MultiArray, 'wheels/voltage_cmd',
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.estop_pub = self.node.create_publisher(
+            Bool, 'estop', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.diag = []
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self.command = None
+        self._spin = threading.Thread(target=self._spin_loop, daemon=True)
+        self._spin.start()
+        self._pubt = threading.Thread(target=self._pub_loop, daemon=True)
+        self._pubt.start()
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            if 'sabertooth_driver' in st.name:
+                self.diag.append((time.monotonic(), st.level[0], st.message,
+                                  {kv.key: kv.value for kv in st.values}))
+
+    def _spin_loop(self):
+        while not self._stop.is_set() and self.ctx.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _pub_loop(self):
+        while not self._stop.wait(0.02):       # 50 Hz stream while self.command is set
+            cmd = self.command
+            if cmd is not None:
+                self.publish(cmd)
+
+    def publish(self, data):
+        self.cmd_pub.publish(self.Float64MultiArray(data=[float(x) for x in data]))
+
+    def estop(self, active):
+        self.estop_pub.publish(self.Bool(data=active))
+
+    def last_diag(self):
+        return self.diag[-1] if self.diag else None
+
+    def diag_since(self, t0):
+        return [d for d in self.diag if d[0] >= t0]
+
+    def close(self):
+        self._stop.set()
+        self._pubt.join(2.0)
+        self._spin.join(2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.ctx)
+
+
+@pytest.fixture(scope='module')
+def peer():
+    pr = Peer()
+    yield pr
+    pr.close()
+
+
+@pytest.fixture
+def link(tmp_path):
+    return str(tmp_path / 'testbed_sabertooth')
+
+
+def start_emulator(link, **kw):
+    return VirtualSabertoothPty(VirtualSabertooth(battery_v=24.0, **kw), link_path=link).start()
+
+
+def zeros(emu):
+    return all(v == 0 for v in emu.values().values())
+
+
+def near(emu, expected, tol=0.05):
+    v = emu.voltages()
+    return all(abs(v[k] - x) <= tol for k, x in expected.items())
+
+
+EXPECTED = {(128, 1): 3.0, (128, 2): -4.0, (129, 1): 5.0}
+
+
+def test_missing_device_stream_diagnostics_pull_cable_and_reconnect(peer, link):
+    peer.command = None
+    drv = Driver(f'port:={link}', 'command_timeout_s:=5.0', 'diagnostics_period_s:=0.2',
+                 'reconnect_max_s:=0.4')
+    emu = None
+    try:
+        # 1. Device missing at start: the node keeps running and reports an ERROR.
+        assert wait_for(lambda: peer.last_diag() is not None and peer.last_diag()[1] == 2,
+                        STARTUP_S), drv.output
+        assert 'not found' in peer.last_diag()[2] and drv.proc.poll() is None
+        # 2. Device appears: connect, set serial timeout, zero; stream fresh commands.
+        emu = start_emulator(link)
+        assert wait_for(lambda: emu.core.timeout_s[128] == pytest.approx(0.1), 10.0)
+        assert zeros(emu)
+        peer.command = [3.0, -4.0, 5.0]
+        assert wait_for(lambda: near(emu, EXPECTED), 10.0), emu.voltages()
+        t0 = time.monotonic()
+        assert wait_for(lambda: any(d[1] == 0 and d[3].get('battery_v_128') == '24.0'
+                                    for d in peer.diag_since(t0)), 10.0), peer.last_diag()
+        d = peer.last_diag()[3]
+        assert d['link'] == 'up' and int(d['packets_sent']) > 0
+        assert float(d['last_command_age_s']) < 1.0
+        for key in ('battery_v_129', 'current_a_128_m1', 'temperature_c_129_m1', 'serial_errors'):
+            assert key in d
+        # 3. A bad message (wrong length) -> 0 V and counted.
+        peer.command = None
+        time.sleep(0.1)             # let the 50 Hz publisher loop notice
+        peer.publish([1.0, 2.0])
+        assert wait_for(lambda: zeros(emu), 5.0)
+        t0 = time.monotonic()
+        assert wait_for(lambda: any(int(x[3].get('rejected_commands', 0)) >= 1
+                                    for x in peer.diag_since(t0)), 5.0)
+        # 4. Pull the cable: the emulator's own timeout stops the wheels, ERROR on diagnostics.
+        peer.command = [3.0, -4.0, 5.0]
+        assert wait_for(lambda: near(emu, EXPECTED), 10.0)
+        emu.pull_cable()
+        peer.command = None         # no fresh commands during / after the outage
+        assert zeros(emu)
+        assert [e[4] for e in emu.events()[-4:]] == ['timeout'] * 4
+        t0 = time.monotonic()
+        assert wait_for(lambda: any(x[1] == 2 and x[3]['link'] == 'down'
+                                    for x in peer.diag_since(t0)), 10.0)
+        # 5. Port returns: reconnect, re-arm the timeout, stream ZERO (no stale resume).
+        n_before = len(emu.packets())
+        emu.restore_cable()
+        assert wait_for(lambda: len(emu.packets()) > n_before + 60, 10.0)   # >= 0.2 s stream
+        t_reconnected = time.monotonic()
+        assert wait_for(lambda: time.monotonic() - t_reconnected > 0.5, 1.0)
+        assert zeros(emu)
+        sets = [pk for _t, pk in emu.packets()[n_before:] if pk.kind == 'set']
+        assert sets and sets[0].subtype == 0x40                     # timeout first
+        assert all(pk.value == 0 for pk in sets if pk.subtype == 0)  # only zeros since
+        t0 = time.monotonic()
+        assert wait_for(lambda: any(x[3]['link'] == 'up' and int(x[3]['reconnects']) >= 1
+                                    for x in peer.diag_since(t0)), 10.0)
+        # 6. A fresh command resumes.
+        peer.command = [3.0, -4.0, 5.0]
+        assert wait_for(lambda: near(emu, EXPECTED), 10.0)
+        # 7. E-stop (transient local) stops the wheels until cleared.
+        peer.estop(True)
+        assert wait_for(lambda: zeros(emu), 5.0)
+        t0 = time.monotonic()
+        assert wait_for(lambda: any(x[3]['estop'] == 'true' for x in peer.diag_since(t0)), 5.0)
+        peer.estop(False)
+        assert wait_for(lambda: near(emu, EXPECTED), 5.0)
+        assert drv.proc.poll() is None
+    finally:
+        peer.command = None
+        drv.proc.send_signal(signal.SIGINT)
+        try:
+            drv.wait(20)
+        finally:
+            drv.kill()
+            if emu is not None:
+                emu.stop()
+
+
+def test_sigkill_stops_wheels_within_emulated_timeout(peer, link):
+    emu = start_emulator(link)
+    drv = Driver(f'port:={link}', 'serial_timeout_s:=0.2')
+    try:
+        peer.command = [3.0, -4.0, 5.0]
+        assert wait_for(lambda: near(emu, EXPECTED), STARTUP_S), drv.output
+        drv.proc.kill()
+        t_kill = time.monotonic()
+        drv.wait(10)
+        assert wait_for(lambda: zeros(emu), 5.0)
+        assert time.monotonic() - t_kill < 0.2 + 1.0       # generous on a loaded machine
+        last_rx = max(t for t, pk in emu.packets() if pk.kind == 'set')
+        stops = [e for e in emu.events() if e[4] == 'timeout']
+        assert len(stops) == 4
+        for t, _a, _c, _v, _src in stops:                  # emulator's own clock
+            assert 0.2 <= t - last_rx <= 0.2 + 0.02
+    finally:
+        peer.command = None
+        drv.kill()
+        emu.stop()
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_signal_sends_zero_before_exit(peer, link, sig):
+    emu = start_emulator(link)
+    # Long Sabertooth timeout: any zero seen below must be the driver's own explicit zero.
+    drv = Driver(f'port:={link}', 'serial_timeout_s:=10.0')
+    try:
+        peer.command = [3.0, -4.0, 5.0]
+        assert wait_for(lambda: near(emu, EXPECTED), STARTUP_S), drv.output
+        drv.proc.send_signal(sig)
+        rc = drv.wait(20)
+        assert rc == 0, drv.output
+        assert wait_for(lambda: zeros(emu), 2.0)
+        assert not any(e[4] == 'timeout' for e in emu.events())
+        last = {}
+        for t, a, c, v, src in emu.events():
+            last[(a, c)] = (v, src)
+        assert all(last[k] == (0, 'command') for k in EXPECTED)
+    finally:
+        peer.command = None
+        drv.kill()
+        emu.stop()
+
+
+@pytest.mark.parametrize('param,arg', [
+    ('wheel_addresses', 'wheel_addresses:=[127,128,129]'),
+    ('protocol', 'protocol:=foo'),
+    ('wheel_channels', 'wheel_channels:=[1,1,1]'),
+    ('baud', 'baud:=57600'),
+])
+def test_bad_config_exits_nonzero_naming_parameter(param, arg, link):
+    drv = Driver(f'port:={link}', arg)
+    try:
+        rc = drv.wait(STARTUP_S)
+    finally:
+        drv.kill()
+    assert rc != 0
+    assert f'{param}:' in drv.output, drv.output
