@@ -34,6 +34,8 @@ setup(
         'console_scripts': [
             'sensor_link_driver = testbed_drivers.nodes.sensor_link_driver:main',
             'virtual_sensor_mcu = testbed_drivers.emulators.virtual_mcu:main',
+            'sabertooth_driver = testbed_drivers.nodes.sabertooth_driver:main',
+            'virtual_sabertooth = testbed_drivers.emulators.virtual_sabertooth:main',
         ],
     },
 )
