@@ -32,6 +32,8 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'testbed-scenario = testbed_bringup.scenario_cli:main',
+            'testbed-main = testbed_bringup.main_job:main',
         ],
     },
 )

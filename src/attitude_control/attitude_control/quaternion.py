@@ -31,6 +31,13 @@ def skew(a):
                      [-a[1], a[0], 0.0]])
 
 
+def cross(a, b):
+    """a x b for 3-vectors (numpy's np.cross costs ~15 us per call on small vectors)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def qmul(q1, q2):
     """Paper product q1 (x) q2 (Prop. 2, Eq. 4)."""
     w1, x1, y1, z1 = q1
@@ -99,9 +106,11 @@ def derivative(q, omega):
 
 def attitude_matrix(q):
     """A(q): lab -> body components, ``A = (w^2 - r.r) I + 2 r r^T - 2 w [r x]``."""
-    w = q[0]
-    r = np.asarray(q[1:])
-    return (w * w - r @ r) * np.eye(3) + 2.0 * np.outer(r, r) - 2.0 * w * skew(r)
+    w, x, y, z = q
+    d = w * w - x * x - y * y - z * z
+    return np.array([[d + 2.0 * x * x, 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)],
+                     [2.0 * (x * y - w * z), d + 2.0 * y * y, 2.0 * (y * z + w * x)],
+                     [2.0 * (x * z + w * y), 2.0 * (y * z - w * x), d + 2.0 * z * z]])
 
 
 def rotate_to_body(q, v_lab):
@@ -141,7 +150,8 @@ def to_euler_321(q):
 
 def error_angle(dq):
     """Rotation angle (rad) of an error quaternion: 2 atan2(|eps|, |eta|), in [0, pi]."""
-    return 2.0 * math.atan2(float(np.linalg.norm(dq[1:])), abs(float(dq[0])))
+    x, y, z = float(dq[1]), float(dq[2]), float(dq[3])
+    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(float(dq[0])))
 
 
 # --- conversions: the one place where the paper's order meets ROS and scipy -----------------

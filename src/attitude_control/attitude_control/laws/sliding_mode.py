@@ -1,0 +1,123 @@
+"""Quaternion sliding-mode control with reaction-wheel motor dynamics.
+
+The corrected Eqs. 34-35 (DERIVATION.md section 5) and, with estimators, Eqs. 36-40 (section 6).
+The body torque the law asks for is::
+
+    T_body = -(J_hat omega + J_w Omega) x omega + J_hat_b omega_dot_eq - K s - P sat(s/phi) - tau_hat
+
+with J_hat_b = J_hat - J_w, the sliding variable s = d_omega + lambda sigma eps and the
+equivalent acceleration omega_dot_eq of :mod:`attitude_control.error_kinematics`; the voltage
+follows from the motor model (:mod:`.actuator`, erratum E9) and is clipped to +-e_max.
+
+Three configurations, one class:
+
+* SMC (known or guessed inertia, no estimator): Figs. 1, 2, 4;
+* SMC with disturbance estimation (tau_hat_dot = Gamma1 s): Fig. 3;
+* adaptive-sliding (J_hat and tau_hat adapted): Figs. 5, 6.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .adaptation import Estimators, regressor
+from .base import ControlOutput, Telemetry
+from .. import quaternion as Q
+from ..error_kinematics import omega_dot_eq_paper, tracking_error
+
+SWITCHING_FUNCTIONS = ('sat', 'sgn')
+EQUIVALENT_ACCELERATIONS = ('exact', 'paper')
+
+
+@dataclass(frozen=True)
+class SlidingGains:
+    """Sliding-surface and reaching-law gains.
+
+    Attributes:
+        lam: lambda = -w_qA, surface slope, 1/s (q_A = [-lambda, 0, 0, 0]).
+        K: diagonal of K, N m s/rad.
+        P: diagonal of P, N m.
+        phi: boundary-layer width of sat(s/phi), rad/s.
+        switching: 'sat' (boundary layer) or 'sgn' (the unsmoothed law).
+        equivalent_acceleration: 'exact' closed form or 'paper' (Eq. 24 with erratum E5).
+    """
+
+    lam: float
+    K: np.ndarray
+    P: np.ndarray
+    phi: float
+    switching: str = 'sat'
+    equivalent_acceleration: str = 'exact'
+
+
+def switching(s, phi, kind):
+    """sat(s/phi) componentwise, or sgn(s)."""
+    if kind == 'sgn':
+        return np.where(s >= 0.0, 1.0, -1.0)
+    return np.minimum(np.maximum(s / phi, -1.0), 1.0)
+
+
+class SlidingModeController:
+    """SMC / SMC + tau_hat / adaptive-sliding behind the :class:`~.base.AttitudeController` API.
+
+    Args:
+        name: the controller name (telemetry and logs).
+        actuator: :class:`~.actuator.ActuatorModel` (the controller's model of the wheels).
+        J_hat0: initial total-inertia estimate, 3x3 kg m^2 (the truth for "known inertia").
+        gains: :class:`SlidingGains`.
+        period_s: control period, s (the estimators' Euler step).
+        adaptation: :class:`~.adaptation.AdaptationParams` or None (no estimator at all).
+        adapt_inertia, adapt_disturbance: which estimators run.
+    """
+
+    def __init__(self, name, actuator, J_hat0, gains, period_s, adaptation=None,
+                 adapt_inertia=False, adapt_disturbance=False):
+        self.name = name
+        self.actuator = actuator
+        self.gains = gains
+        self.period_s = float(period_s)
+        self._J_w = np.asarray(actuator.J_w, dtype=float)
+        self._J_w_diag = np.diag(self._J_w)
+        self._K = np.asarray(gains.K, dtype=float)
+        self._P = np.asarray(gains.P, dtype=float)
+        self.J_hat0 = np.asarray(J_hat0, dtype=float)
+        self.estimators = None
+        if adaptation is not None and (adapt_inertia or adapt_disturbance):
+            self.estimators = Estimators(self.J_hat0, self._J_w, adaptation,
+                                         adapt_inertia=adapt_inertia,
+                                         adapt_disturbance=adapt_disturbance)
+
+    def reset(self):
+        """Restore the initial estimates."""
+        if self.estimators is not None:
+            self.estimators.reset()
+
+    def _estimates(self):
+        if self.estimators is None:
+            return self.J_hat0, np.zeros(3)
+        return self.estimators.J_hat, self.estimators.tau_hat
+
+    def compute(self, t, measurement, reference):
+        """Voltages for this period; updates the estimators after computing them."""
+        g = self.gains
+        q, omega, Omega = measurement.q, measurement.omega, measurement.Omega
+        err = tracking_error(q, omega, reference.q_d, reference.omega_d, reference.omega_dot_d,
+                             g.lam)
+        w_dot_eq = err.omega_dot_eq
+        if g.equivalent_acceleration == 'paper':
+            w_dot_eq = omega_dot_eq_paper(q, omega, reference.q_d, reference.omega_d,
+                                          reference.omega_dot_d, g.lam)
+        J_hat, tau_hat = self._estimates()
+        J_hat_b = J_hat - self._J_w_diag
+        H_hat = J_hat @ omega + self._J_w * Omega
+        s = err.s
+        T_body = (-Q.cross(H_hat, omega) + J_hat_b @ w_dot_eq - self._K * s
+                  - self._P * switching(s, g.phi, g.switching) - tau_hat)
+        e_raw = self.actuator.voltage(T_body, Omega, omega)
+        e_a, saturated = self.actuator.clip(e_raw)
+        adapting = False
+        if self.estimators is not None:
+            Y = regressor(omega, w_dot_eq)
+            adapting = self.estimators.update(self.period_s, s, Y, saturated)
+        tele = Telemetry(s=s, dq=err.dq, error_angle_rad=Q.error_angle(err.dq), T_body=T_body,
+                         J_hat=J_hat, tau_hat=tau_hat, saturated=saturated, adapting=adapting)
+        return ControlOutput(e_a, tele)
