@@ -96,6 +96,7 @@ class MekfParams:
     init_bias_sigma_rad_s: float = 5.0 * DEG
     max_bias_rad_s: float = 20.0 * DEG        # bias estimate clamp (zero-rate level is 10 dps)
     max_gap_s: float = 0.5
+    max_attitude_var_rad2: float = (30.0 * DEG) ** 2   # trace of P11 beyond which: re-TRIAD
 
 
 @dataclass
@@ -313,10 +314,7 @@ class MEKF:
             self._t = t
             if g is not None:
                 self._gyro_last = g
-            P = self._P.copy()
-            P[3:, 3:] += np.eye(3) * self._su2 * dt
-            self._P = P
-            self._needs_triad = True
+            self._reset_attitude_covariance(extra_bias_var=self._su2 * dt)
             return True
         g_last = self._gyro_last if self._gyro_last is not None else g
         if g is None:
@@ -368,12 +366,28 @@ class MEKF:
                       0.0, 0.0, 0.0, 0.0, 0.0, 1.0)).reshape(6, 6)
         P = F @ self._P @ F.T + self._process_noise(dt)
         P = 0.5 * (P + P.T)
-        if math.isfinite(float(P.sum())):
-            self._P = P
-        else:
+        if not math.isfinite(float(P.sum())):
             self._count('numerical')
-            self._P = self._initial_P()
+            self._reset_attitude_covariance()
+        elif P[0, 0] + P[1, 1] + P[2, 2] > self.p.max_attitude_var_rad2:
+            # no usable vector update for a long time: the attitude is lost, start again
+            self._reset_attitude_covariance()
+        else:
+            self._P = P
         return True
+
+    def _reset_attitude_covariance(self, extra_bias_var=0.0):
+        """Forget the attitude (wait for TRIAD); keep the bias with a bounded covariance."""
+        P = self._P.copy()
+        P[:3, :] = 0.0
+        P[:, :3] = 0.0
+        P[:3, :3] = np.eye(3) * self.p.init_attitude_sigma_rad ** 2
+        P22 = P[3:, 3:] + np.eye(3) * extra_bias_var
+        if not np.max(np.diag(P22)) <= self.p.init_bias_sigma_rad_s ** 2:
+            P22 = np.eye(3) * self.p.init_bias_sigma_rad_s ** 2
+        P[3:, 3:] = P22
+        self._P = P
+        self._needs_triad = True
 
     # ------------------------------------------------------------------ vector updates
     def _accel_ok(self, accel_m_s2):
