@@ -285,6 +285,8 @@ def test_decoder_rejects_bad_legacy_checksum():
     (dict(protocol='legacy', compensation_mode='battery'), 'compensation_mode'),
     (dict(rate_hz=100.0, serial_timeout_s=0.015), 'serial_timeout_s'),
     (dict(voltage_limit_v=float('nan')), 'voltage_limit_v'),
+    # 9600 baud / (10 bits * 10 bytes * 3 wheels) = 32 Hz < 100 Hz
+    (dict(baud=9600, rate_hz=100.0), 'rate_hz'),
 ])
 def test_config_errors_name_parameter(kwargs, param):
     with pytest.raises(ValueError) as info:

@@ -26,7 +26,6 @@ change of an output. Console script: ``virtual_sabertooth`` (see :func:`main`).
 """
 import argparse
 from collections import deque
-import math
 import random
 import signal
 import sys
@@ -83,6 +82,7 @@ class VirtualSabertooth:
         self.events = deque(maxlen=20000)   # (time, address, channel, value, source)
         self.packets = deque(maxlen=20000)  # (time, Packet) acted upon
         self.acted = 0
+        self.motor_commands = 0   # Set VALUE / legacy drive packets acted upon
         self.other_address = 0
         self.corrupted_bytes = 0
 
@@ -142,6 +142,7 @@ class VirtualSabertooth:
         if pkt.target != p.TYPE_MOTOR:
             return b''
         if pkt.subtype == p.SET_VALUE:
+            self.motor_commands += 1
             v = max(-p.FULL_SCALE, min(p.FULL_SCALE, pkt.value))
             for key in self._channels(addr, pkt.number):
                 self._set_value(key, v, now, 'command')
@@ -162,11 +163,13 @@ class VirtualSabertooth:
         addr, cmd, d = pkt.address, pkt.command, pkt.data
         if cmd in (p.LEGACY_M1_FORWARD, p.LEGACY_M1_BACKWARD, p.LEGACY_M2_FORWARD,
                    p.LEGACY_M2_BACKWARD):
+            self.motor_commands += 1
             ch = 1 if cmd < 4 else 2
             sign = -1 if cmd in (p.LEGACY_M1_BACKWARD, p.LEGACY_M2_BACKWARD) else 1
             self._set_value((addr, ch), sign * int(round(d / 127 * p.FULL_SCALE)), now,
                             'command')
         elif cmd in (p.LEGACY_M1_7BIT, p.LEGACY_M2_7BIT):
+            self.motor_commands += 1
             ch = 1 if cmd == p.LEGACY_M1_7BIT else 2
             v = max(-p.FULL_SCALE, min(p.FULL_SCALE, int(round((d - 64) / 64 * p.FULL_SCALE))))
             self._set_value((addr, ch), v, now, 'command')

@@ -90,6 +90,12 @@ class SabertoothConfig:
         self._positive('telemetry_period_s', self.telemetry_period_s)
         self._positive('reconnect_initial_s', self.reconnect_initial_s)
         self._positive('reconnect_max_s', self.reconnect_max_s)
+        frame = {'packet_crc': 10, 'packet_checksum': 9, 'legacy': 4}[self.protocol]
+        line_limit_hz = self.baud / (10.0 * frame * len(self.wheel_addresses))
+        if self.rate_hz > 0.9 * line_limit_hz:
+            raise ValueError(f'rate_hz: {self.rate_hz} Hz exceeds 90 % of what {self.baud} '
+                             f'baud carries with {self.protocol} ({line_limit_hz:.0f} Hz for '
+                             f'{len(self.wheel_addresses)} wheels); lower it or raise baud')
         if self.serial_timeout_s < 2.0 / self.rate_hz:
             raise ValueError(f'serial_timeout_s: {self.serial_timeout_s} s is shorter than two '
                              f'command periods at rate_hz={self.rate_hz}')
