@@ -32,6 +32,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'estimator = attitude_control.nodes.estimator_node:main',
         ],
     },
 )
