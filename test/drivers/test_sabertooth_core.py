@@ -126,6 +126,21 @@ def test_bus_battery_compensation_per_address():
     assert bus.wheel_values([6.0, 6.0, 6.0], {128: 24.0, 129: 3.0}) == [512, 512, 0]
 
 
+def test_gate_states_in_order_of_priority():
+    gate = CommandGate(3, command_timeout_s=0.25)
+    assert gate.output(0.0) == ((0.0, 0.0, 0.0), 'waiting for a fresh command')
+    assert gate.accept([1, 2, 3], 0.0) == (True, '')
+    assert gate.output(0.1) == ((1.0, 2.0, 3.0), 'ok')
+    assert gate.output(0.3)[1] == 'command stale'
+    gate.accept([1, 2, 3], 0.3)
+    gate.set_estop(True)
+    assert gate.output(0.31)[1] == 'estop'
+    gate.set_estop(False)
+    gate.link_restored()
+    assert gate.output(0.32)[1] == 'waiting for a fresh command'
+    assert gate.age_s(0.32) == math.inf
+
+
 # -- end to end through the emulator ---------------------------------------------------------
 def test_battery_readback_then_streaming_gives_commanded_voltages():
     core, emu, port, clock = make(battery_v=24.0)
@@ -335,5 +350,6 @@ def test_pty_symlink_follows_reopen(tmp_path):
     pty.close()
     assert not os.path.lexists(link)
     pty.open()
-    assert os.readlink(link) == pty.slave_path and os.path.exists(first) in (True, False)
+    assert os.readlink(link) == pty.slave_path
+    assert first.startswith('/dev/')
     pty.close()

@@ -188,7 +188,7 @@ def main(args=None):
     try:
         node = SabertoothDriverNode()
     except Exception as exc:  # noqa: B902 - any configuration error must stop the node
-        text = f"bad configuration: {exc}"
+        text = f'bad configuration: {exc}'
         rclpy.logging.get_logger(NODE_NAME).fatal(text)
         rclpy.try_shutdown()
         return 2
