@@ -1,0 +1,262 @@
+"""The estimator node as a separate process over a real ROS graph (rclpy + Fast DDS).
+
+The node runs as ``python -m attitude_control.nodes.estimator_node`` (inheriting the isolated
+ROS domain of test/conftest.py). A peer node here publishes the GY-80 model's readings of the
+Fig. 6 manoeuvre on imu/data_raw and imu/mag (sensor-data QoS) and checks imu/data against the
+truth (scipy rotations built from the Euler angles, independent of the project's quaternion code)
+and the REP-145 fields, then sends bad input and reads the counters on /diagnostics.
+Every wait polls with a deadline.
+"""
+import math
+import pathlib
+import subprocess
+import sys
+import threading
+import time
+
+from estimation_sim import Q_TILT
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from attitude_control import quaternion as qa
+from sim_plant.sensors import GY80Model, GY80Params
+
+pytestmark = pytest.mark.ros
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+PARAMS = REPO / 'config' / 'estimator.yaml'
+STARTUP_S = 30.0
+T0 = 1000.0           # sensor stamps start here (s)
+RATE_HZ = 100.0
+DURATION_S = 12.0
+TILT_EULER = qa.to_euler_321(Q_TILT)
+
+
+def wait_for(pred, timeout_s, period_s=0.01):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(period_s)
+    return bool(pred())
+
+
+def truth_rotation(t):
+    """scipy body -> lab rotation of the truth: R_tilt * R_d (q = q_d (x) q_tilt)."""
+    psi, th, ph = math.sin(0.1257 * t), math.cos(0.0785 * t), -math.sin(0.1047 * t)
+    return Rotation.from_euler('ZYX', TILT_EULER) * Rotation.from_euler('ZYX', [psi, th, ph])
+
+
+def truth_rate(t):
+    psi, dpsi = math.sin(0.1257 * t), 0.1257 * math.cos(0.1257 * t)
+    th, dth = math.cos(0.0785 * t), -0.0785 * math.sin(0.0785 * t)
+    ph, dph = -math.sin(0.1047 * t), -0.1047 * math.cos(0.1047 * t)
+    return np.array([dph - dpsi * math.sin(th),
+                     dth * math.cos(ph) + dpsi * math.sin(ph) * math.cos(th),
+                     -dth * math.sin(ph) + dpsi * math.cos(ph) * math.cos(th)])
+
+
+class Estimator:
+    """The node in a child process, output collected by a thread."""
+
+    def __init__(self, *params):
+        cmd = [sys.executable, '-m', 'attitude_control.nodes.estimator_node', '--ros-args',
+               '--params-file', str(PARAMS)]
+        for prm in params:
+            cmd += ['-p', prm]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True)
+        self.lines = []
+        self._t = threading.Thread(target=self._pump, daemon=True)
+        self._t.start()
+
+    def _pump(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    @property
+    def output(self):
+        return ''.join(self.lines)
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(2)     # SIGINT: clean shutdown path of main()
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(10)
+        self._t.join(2.0)
+        return self.proc.returncode
+
+
+class Peer:
+    """In-process node: publishes imu/data_raw + imu/mag, records imu/data and /diagnostics."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import qos_profile_sensor_data
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import Imu, MagneticField
+        self.rclpy, self.Imu, self.MagneticField = rclpy, Imu, MagneticField
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node('estimator_test_peer', context=self.ctx)
+        self.pub_imu = self.node.create_publisher(Imu, 'imu/data_raw', qos_profile_sensor_data)
+        self.pub_mag = self.node.create_publisher(MagneticField, 'imu/mag',
+                                                  qos_profile_sensor_data)
+        self.out = []
+        self.sub = self.node.create_subscription(Imu, 'imu/data', self._on_out,
+                                                 qos_profile_sensor_data)
+        self.diag = []
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._spin = threading.Thread(target=self._spin_loop, daemon=True)
+        self._spin.start()
+
+    def _on_out(self, msg):
+        self.out.append(msg)
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            if st.name.startswith('estimator'):
+                self.diag.append((st.level[0], st.message, {kv.key: kv.value for kv in st.values}))
+
+    def _spin_loop(self):
+        while not self._stop.is_set() and self.ctx.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def stamp(self, t, msg):
+        sec = math.floor(t)
+        msg.header.stamp.sec = int(sec)
+        msg.header.stamp.nanosec = int(round((t - sec) * 1e9)) % 1000000000
+        msg.header.frame_id = 'imu_link'
+
+    def publish_imu(self, t, gyro, accel):
+        m = self.Imu()
+        self.stamp(t, m)
+        m.orientation_covariance[0] = -1.0
+        m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = map(float, gyro)
+        a = m.linear_acceleration
+        a.x, a.y, a.z = map(float, accel)
+        m.linear_acceleration_covariance = [1e-3, 0.0, 0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 2e-3]
+        self.pub_imu.publish(m)
+
+    def publish_mag(self, t, mag):
+        m = self.MagneticField()
+        self.stamp(t, m)
+        f = m.magnetic_field
+        f.x, f.y, f.z = map(float, mag)
+        self.pub_mag.publish(m)
+
+    def close(self):
+        self._stop.set()
+        self._spin.join(2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.ctx)
+
+
+@pytest.fixture(scope='module')
+def peer():
+    p = Peer()
+    yield p
+    p.close()
+
+
+def test_estimator_node_tracks_truth_and_reports(peer):
+    model = GY80Model(GY80Params(), seed=21)
+    samples = []
+    for k in range(int(DURATION_S * RATE_HZ)):
+        t = k / RATE_HZ
+        q = qa.from_rotation(truth_rotation(t))
+        samples.append(model.sample(T0 + t, q, truth_rate(t)))
+    bias_true = model.true_gyro_bias_rad_s
+    node = Estimator('diagnostics_period_s:=0.25')
+    try:
+        assert wait_for(lambda: peer.pub_imu.get_subscription_count() >= 1
+                        and peer.pub_mag.get_subscription_count() >= 1
+                        and peer.sub.get_publisher_count() >= 1, STARTUP_S), node.output
+        sent_accel = {}
+        for k, s in enumerate(samples):        # twice real time; the filter uses the stamps
+            if s.mag_new:
+                peer.publish_mag(s.t_s, s.mag_T)
+            peer.publish_imu(s.t_s, s.gyro_rad_s, s.accel_m_s2)
+            sent_accel[round(s.t_s, 6)] = s.accel_m_s2
+            time.sleep(0.5 / RATE_HZ)
+        last_stamp = samples[-1].t_s
+        assert wait_for(lambda: peer.out and abs(
+            peer.out[-1].header.stamp.sec + 1e-9 * peer.out[-1].header.stamp.nanosec
+            - last_stamp) < 0.5, 10.0), node.output
+        out = list(peer.out)
+        assert len(out) > 0.5 * len(samples)
+        errs = []
+        for msg in out:
+            t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            assert msg.header.frame_id == 'imu_link'
+            o = msg.orientation
+            r_est = Rotation.from_quat([o.x, o.y, o.z, o.w])
+            if t - T0 > 6.0:
+                errs.append(math.degrees((truth_rotation(t - T0).inv() * r_est).magnitude()))
+                w = msg.angular_velocity
+                np.testing.assert_allclose([w.x, w.y, w.z], truth_rate(t - T0), atol=0.03)
+            cov = np.array(msg.orientation_covariance).reshape(3, 3)
+            np.testing.assert_allclose(cov, cov.T, atol=0.0)
+            assert np.linalg.eigvalsh(cov).min() > 0.0 and math.sqrt(np.trace(cov)) < 0.1
+            assert msg.angular_velocity_covariance[0] > 0.0
+            a = msg.linear_acceleration
+            np.testing.assert_array_equal([a.x, a.y, a.z], sent_accel[round(t, 6)])
+            assert list(msg.linear_acceleration_covariance) == [1e-3, 0, 0, 0, 1e-3, 0, 0, 0,
+                                                                2e-3]
+        print(f'\nnode over DDS: {len(out)}/{len(samples)} imu/data messages, attitude error '
+              f'after 6 s: RMS {math.sqrt(np.mean(np.square(errs))):.3f} deg, '
+              f'max {max(errs):.3f} deg')
+        assert max(errs) < 1.0
+        assert wait_for(lambda: peer.diag and peer.diag[-1][0] in (0, 2), 5.0)
+        level, message, vals = [d for d in peer.diag if d[2].get('initialised') == 'True'][-1]
+        est_b = [float(vals[f'gyro_bias_{ax}_dps']) for ax in 'xyz']
+        np.testing.assert_allclose(est_b, np.degrees(bias_true), atol=0.2)
+        for key in ('nis_accel_mean', 'nis_mag_mean', 'rejected_mag_gate', 'rejected_mag_norm',
+                    'rejected_out_of_order', 'rejected_accel_nonfinite', 'attitude_sigma_deg'):
+            assert key in vals
+        # bad input through the graph: NaN mag, zero accel, a stamp out of order
+        t_bad = last_stamp + 0.01
+        peer.publish_mag(t_bad, [math.nan, 0.0, 0.0])
+        peer.publish_imu(t_bad, np.zeros(3), np.zeros(3))
+        peer.publish_imu(t_bad - 1.0, np.zeros(3), [0.0, 0.0, 9.8])
+
+        def counted():
+            d = peer.diag[-1][2]
+            return (int(d['rejected_mag_nonfinite']) >= 1
+                    and int(d['rejected_accel_zero_norm']) >= 1
+                    and int(d['rejected_out_of_order']) >= 1)
+        assert wait_for(counted, 10.0), peer.diag[-1]
+    finally:
+        rc = node.stop()
+    assert rc == 0, node.output
+
+
+def test_parameters_declared_with_descriptions_and_ranges():
+    import rclpy
+    from attitude_control.nodes.estimator_node import EstimatorNode, PARAMETERS
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = EstimatorNode(context=ctx)
+        try:
+            for name in PARAMETERS:
+                d = node.describe_parameter(name)
+                assert d.description and d.read_only
+                if isinstance(PARAMETERS[name][0], float):
+                    assert len(d.floating_point_range) == 1
+            assert node.get_parameter('frame_id').value == 'imu_link'
+            assert node.filter.p.gyro_noise_density_rad_s_sqrtHz == pytest.approx(
+                0.03 * math.pi / 180.0)
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
