@@ -196,6 +196,12 @@ def main(args=None):
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A signal can shut the context down while the executor is taking a message; rclpy
+        # then raises RuntimeError from take_message. That is a normal shutdown; anything
+        # else (context still ok) is a real error and propagates after the zero below.
+        if rclpy.ok():
+            raise
     finally:
         node.shutdown_outputs()
         node.destroy_node()
