@@ -156,6 +156,11 @@ class MEKF:
         self._last_accel_t = None
         self._sv2 = p.gyro_noise_density_rad_s_sqrtHz ** 2
         self._su2 = p.gyro_bias_rw_rad_s2_sqrtHz ** 2
+        # Q = Q1 dt + Q2 dt^2 + Q3 dt^3 (Crassidis and Junkins, Eq. 7.44 without rotation)
+        i3, z3 = np.eye(3), np.zeros((3, 3))
+        self._Q_parts = (np.block([[self._sv2 * i3, z3], [z3, self._su2 * i3]]),
+                         np.block([[z3, -0.5 * self._su2 * i3], [-0.5 * self._su2 * i3, z3]]),
+                         np.block([[self._su2 / 3.0 * i3, z3], [z3, z3]]))
 
     # ------------------------------------------------------------------ read-only state
     @property
@@ -220,17 +225,11 @@ class MEKF:
         return (x, y, z, n)
 
     def _process_noise(self, dt):
-        if dt != self._q_cache_dt:
-            sv2, su2 = self._sv2, self._su2
-            q11 = sv2 * dt + su2 * dt ** 3 / 3.0
-            q12 = -0.5 * su2 * dt * dt
-            q22 = su2 * dt
-            Q = np.zeros((6, 6))
-            for i in range(3):
-                Q[i, i] = q11
-                Q[i + 3, i + 3] = q22
-                Q[i, i + 3] = Q[i + 3, i] = q12
-            self._Q = Q
+        """Discrete Q for ``dt``; cached, since the IMU rate is fixed (stamps jitter by ns)."""
+        cached = self._q_cache_dt
+        if cached is None or abs(dt - cached) > 1e-6 * cached:
+            q = self._Q_parts
+            self._Q = q[0] * dt + q[1] * (dt * dt) + q[2] * (dt * dt * dt)
             self._q_cache_dt = dt
         return self._Q
 
@@ -364,7 +363,7 @@ class MEKF:
                       0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
                       0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
                       0.0, 0.0, 0.0, 0.0, 0.0, 1.0)).reshape(6, 6)
-        P = F @ self._P @ F.T + self._process_noise(dt)
+        P = F.dot(self._P).dot(F.T) + self._process_noise(dt)
         P = 0.5 * (P + P.T)
         if not math.isfinite(float(P.sum())):
             self._count('numerical')
@@ -448,8 +447,8 @@ class MEKF:
         yv0, yv1, yv2 = u[0] - hx, u[1] - hy, u[2] - hz
         Hh = np.array(((0.0, -hz, hy), (hz, 0.0, -hx), (-hy, hx, 0.0)))
         P = self._P
-        PHt = P[:, :3] @ Hh.T                      # P H^T (6x3)
-        S = Hh @ PHt[:3]                           # H P H^T (3x3)
+        PHt = P[:, :3].dot(Hh.T)                   # P H^T (6x3)
+        S = Hh.dot(PHt[:3])                        # H P H^T (3x3)
         (a, b_, c), (_, d, e), (_, _, f) = S.tolist()
         a += sigma2
         d += sigma2
@@ -471,18 +470,21 @@ class MEKF:
         if not nis <= gate:
             self.consecutive_rejections[sensor] += 1
             return self._count(f'{sensor}_gate')
-        K = PHt @ np.array(((s00, s01, s02), (s01, s11, s12), (s02, s12, s22)))
-        dx = PHt @ np.array((z0, z1, z2))          # K y = P H^T S^-1 y
+        K = PHt.dot(np.array(((s00, s01, s02), (s01, s11, s12), (s02, s12, s22))))
+        dx = PHt.dot(np.array((z0, z1, z2)))       # K y = P H^T S^-1 y
         IKH = self._I6.copy()
-        IKH[:, :3] -= K @ Hh
-        Pn = IKH @ P @ IKH.T + sigma2 * (K @ K.T)
+        IKH[:, :3] -= K.dot(Hh)
+        Pn = IKH.dot(P).dot(IKH.T) + sigma2 * K.dot(K.T)
         Pn = 0.5 * (Pn + Pn.T)
         d0, d1, d2, d3, d4, d5 = dx.tolist()
         if not math.isfinite(float(Pn.sum()) + d0 + d1 + d2 + d3 + d4 + d5):
             return self._count('numerical')
         q = qa.qmul((1.0, 0.5 * d0, 0.5 * d1, 0.5 * d2), self._q)
         self._q = q / math.sqrt(float(q @ q))
-        self._b = np.clip(self._b + dx[3:], -self.p.max_bias_rad_s, self.p.max_bias_rad_s)
+        bmax = self.p.max_bias_rad_s
+        b0, b1, b2 = self._b.tolist()
+        self._b = np.array((min(bmax, max(-bmax, b0 + d3)), min(bmax, max(-bmax, b1 + d4)),
+                            min(bmax, max(-bmax, b2 + d5))))
         self._P = Pn
         stats.accepted += 1
         stats.mean = nis if stats.accepted == 1 else stats.mean + 0.01 * (nis - stats.mean)
