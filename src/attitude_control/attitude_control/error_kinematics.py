@@ -29,7 +29,7 @@ def sgn(x):
     return 1.0 if x >= 0.0 else -1.0
 
 
-@dataclass(frozen=True)
+@dataclass
 class TrackingError:
     """Error quantities of one instant (all body axes).
 

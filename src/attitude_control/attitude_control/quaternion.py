@@ -24,6 +24,12 @@ import numpy as np
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
+def _floats(v):
+    """Components as Python floats: arithmetic on numpy scalars is ~5x slower than on floats,
+    and these functions run every control period."""
+    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
+
+
 def skew(a):
     """Cross-product matrix [a x] of Eq. 2, so that ``skew(a) @ b == a x b``."""
     return np.array([[0.0, -a[2], a[1]],
@@ -33,15 +39,15 @@ def skew(a):
 
 def cross(a, b):
     """a x b for 3-vectors (numpy's np.cross costs ~15 us per call on small vectors)."""
-    a0, a1, a2 = a
-    b0, b1, b2 = b
+    a0, a1, a2 = _floats(a)
+    b0, b1, b2 = _floats(b)
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def qmul(q1, q2):
     """Paper product q1 (x) q2 (Prop. 2, Eq. 4)."""
-    w1, x1, y1, z1 = q1
-    w2, x2, y2, z2 = q2
+    w1, x1, y1, z1 = _floats(q1)
+    w2, x2, y2, z2 = _floats(q2)
     # r1 x r2 = (y1 z2 - z1 y2, z1 x2 - x1 z2, x1 y2 - y1 x2), subtracted.
     return np.array([
         w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
@@ -106,7 +112,7 @@ def derivative(q, omega):
 
 def attitude_matrix(q):
     """A(q): lab -> body components, ``A = (w^2 - r.r) I + 2 r r^T - 2 w [r x]``."""
-    w, x, y, z = q
+    w, x, y, z = _floats(q)
     d = w * w - x * x - y * y - z * z
     return np.array([[d + 2.0 * x * x, 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)],
                      [2.0 * (x * y - w * z), d + 2.0 * y * y, 2.0 * (y * z + w * x)],
@@ -140,7 +146,7 @@ def from_euler_321(yaw, pitch, roll):
 
 def to_euler_321(q):
     """(yaw, pitch, roll) in rad of a unit quaternion; pitch in [-pi/2, pi/2]."""
-    w, x, y, z = q
+    w, x, y, z = _floats(q)
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     s = max(-1.0, min(1.0, 2.0 * (w * y - x * z)))
     pitch = math.asin(s)
@@ -150,8 +156,8 @@ def to_euler_321(q):
 
 def error_angle(dq):
     """Rotation angle (rad) of an error quaternion: 2 atan2(|eps|, |eta|), in [0, pi]."""
-    x, y, z = float(dq[1]), float(dq[2]), float(dq[3])
-    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(float(dq[0])))
+    w, x, y, z = _floats(dq)
+    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
 
 
 # --- conversions: the one place where the paper's order meets ROS and scipy -----------------

@@ -23,7 +23,7 @@ import numpy as np
 from . import quaternion as Q
 
 
-@dataclass(frozen=True)
+@dataclass
 class Reference:
     """q_d (unit quaternion), omega_d (rad/s) and omega_dot_d (rad/s^2), desired-frame axes."""
 

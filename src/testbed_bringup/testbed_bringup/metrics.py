@@ -43,8 +43,9 @@ class MetricsAccumulator:
         """Record one period: time (s), Euler errors (rad), error angle (rad), voltages (V) and
         wheel speeds (rad/s)."""
         err_deg = np.abs(euler_err_rad) * (180.0 / math.pi)
-        if not (math.isfinite(err_deg.sum()) and math.isfinite(e_a.sum())
-                and math.isfinite(Omega.sum())):
+        e0, e1, e2 = e_a.tolist()
+        if not math.isfinite(float(err_deg[0] + err_deg[1] + err_deg[2]) + e0 + e1 + e2
+                             + float(Omega[0] + Omega[1] + Omega[2])):
             self.finite = False
         if self.n:
             self.period = t - self.t_last
@@ -55,8 +56,9 @@ class MetricsAccumulator:
             self.n_after += 1
             self.sq_after += err_deg * err_deg
             self.max_angle_after = max(self.max_angle_after, math.degrees(error_angle_rad))
+        worst = max(err_deg.tolist())
         for key, thr in THRESHOLDS_DEG.items():
-            if err_deg.max() >= thr:
+            if worst >= thr:
                 self.last_above[key][err_deg >= thr] = t
         if math.degrees(error_angle_rad) >= 1.0:
             self.angle_last_above_1deg = t

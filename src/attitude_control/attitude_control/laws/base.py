@@ -11,7 +11,7 @@ from typing import Protocol
 import numpy as np
 
 
-@dataclass(frozen=True)
+@dataclass
 class Measurement:
     """Measured state: attitude q (paper quaternion), body rate omega (rad/s, body axes) and
     wheel speeds Omega (rad/s, relative to the body, about body x, y, z)."""

@@ -1,0 +1,80 @@
+"""Benchmark: the Fig. 6 scenario in process (100 s at 100 Hz control, 5 RK4 sub-steps).
+
+Prints, for the project's plant (compiled RK4 kernel) and, side by side in the same run, the
+baseline of the same loop integrating the readable numpy reference model with the generic
+Python RK4 (over a shorter run, since it is ~20x slower), the steps per second, the wall and
+CPU time of a 100 s run and the real-time factor; then the peak Python heap of a 100 s and a
+400 s run (tracemalloc) to show that memory stays flat with run length.
+Target (issue 2): 100 s of simulated time in <= 1 s of wall time (>= 100x real time).
+"""
+import os
+import statistics
+import sys
+import time
+import tracemalloc
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, '..', 'src', 'testbed_bringup'))
+
+from testbed_bringup.runner import run_scenario  # noqa: E402
+from testbed_bringup.scenario_config import load_scenario  # noqa: E402
+
+FIG6 = os.path.join(HERE, '..', 'config', 'scenarios', 'fig6.yaml')
+
+
+class _GenericDisturbance:
+    """Hides ``split`` so the plant falls back to the generic integrator (the baseline)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def __call__(self, t, q):
+        return self.inner(t, q)
+
+
+def timed(scenario):
+    w0, c0 = time.perf_counter(), time.process_time()
+    res = run_scenario(scenario, record=True)
+    return res, time.perf_counter() - w0, time.process_time() - c0
+
+
+def main():
+    sc = load_scenario(FIG6)
+    run_scenario(load_scenario(FIG6), record=False)   # warm-up (numba cache, imports)
+    base = load_scenario(FIG6)
+    base.simulation.duration_s = 10.0
+    base.disturbance = _GenericDisturbance(base.disturbance)
+    rows = {'kernel': [], 'baseline': []}
+    for _ in range(5):
+        res, wall, cpu = timed(sc)
+        rows['kernel'].append((res.steps, wall, cpu))
+        res_b, wall_b, cpu_b = timed(base)
+        rows['baseline'].append((res_b.steps, wall_b, cpu_b))
+    print('Fig. 6 scenario, 100 Hz control, 5 RK4 sub-steps, median of 5 interleaved runs')
+    print(f'{"plant integrator":34s} {"steps/s":>9s} {"wall s/100 s":>13s} '
+          f'{"CPU s/100 s":>12s} {"real-time x":>12s}')
+    for name, label in (('kernel', 'compiled kernel (project)'),
+                        ('baseline', 'numpy reference + Python RK4')):
+        steps = rows[name][0][0]
+        wall = statistics.median(r[1] for r in rows[name])
+        cpu = statistics.median(r[2] for r in rows[name])
+        per100 = 10000 / steps
+        print(f'{label:34s} {steps / wall:9.0f} {wall * per100:13.3f} {cpu * per100:12.3f} '
+              f'{100.0 / (wall * per100):12.1f}')
+    ratio = statistics.median(b[1] / b[0] / (k[1] / k[0])
+                              for k, b in zip(rows['kernel'], rows['baseline']))
+    print(f'baseline / kernel wall time per step (paired median): {ratio:.1f}x')
+    print()
+    print('memory (tracemalloc peak of the Python heap during one run, plots recorded):')
+    for duration in (100.0, 400.0):
+        s = load_scenario(FIG6)
+        s.simulation.duration_s = duration
+        tracemalloc.start()
+        run_scenario(s, record=True)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        print(f'  {duration:5.0f} s run: peak {peak / 1e6:6.2f} MB')
+
+
+if __name__ == '__main__':
+    main()
