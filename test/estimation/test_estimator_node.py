@@ -223,18 +223,26 @@ def test_estimator_node_tracks_truth_and_reports(peer):
         for key in ('nis_accel_mean', 'nis_mag_mean', 'rejected_mag_gate', 'rejected_mag_norm',
                     'rejected_out_of_order', 'rejected_accel_nonfinite', 'attitude_sigma_deg'):
             assert key in vals
-        # bad input through the graph: NaN mag, zero accel, a stamp out of order
-        t_bad = last_stamp + 0.01
-        peer.publish_mag(t_bad, [math.nan, 0.0, 0.0])
-        peer.publish_imu(t_bad, np.zeros(3), np.zeros(3))
-        peer.publish_imu(t_bad - 1.0, np.zeros(3), [0.0, 0.0, 9.8])
+        # bad input through the graph: NaN mag, zero accel, a stamp out of order. Best-effort
+        # QoS may drop messages and the two topics are not ordered: repeat until counted.
+        good = samples[-1]
 
         def counted():
             d = peer.diag[-1][2]
             return (int(d['rejected_mag_nonfinite']) >= 1
                     and int(d['rejected_accel_zero_norm']) >= 1
                     and int(d['rejected_out_of_order']) >= 1)
-        assert wait_for(counted, 10.0), peer.diag[-1]
+        t_bad = last_stamp
+        deadline = time.monotonic() + 15.0
+        while not counted() and time.monotonic() < deadline:
+            t_bad += 0.02
+            peer.publish_mag(t_bad, [math.nan, 0.0, 0.0])
+            peer.publish_imu(t_bad, np.zeros(3), np.zeros(3))
+            peer.publish_imu(t_bad - 1.0, np.zeros(3), [0.0, 0.0, 9.8])
+            peer.publish_imu(t_bad + 0.01, good.gyro_rad_s, good.accel_m_s2)
+            t_bad += 0.01
+            time.sleep(0.1)
+        assert counted(), peer.diag[-1]
     finally:
         rc = node.stop()
     assert rc == 0, node.output
