@@ -53,7 +53,7 @@ Hot path: the vector update and the propagation use plain floats for the 3-vecto
 inverse (adjugate of the symmetric S) and the transition matrix, and numpy only for the 6x6 /
 6x3 products; the process noise is cached per ``dt`` (fixed IMU rate).
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 
 import numpy as np
