@@ -1,0 +1,1 @@
+"""rclpy nodes of attitude_control (thin wrappers around the pure core)."""
