@@ -1,0 +1,220 @@
+"""Sensor-link benchmarks (prints figures; not a test).
+
+1. Parsing rate of :class:`FrameParser` in frames/s (target >= 50,000 frames/s), beside two
+   baselines measured in the same run so the machine's speed is visible: the naive
+   ``bytes.split`` + per-frame ``cobs_decode`` only (no CRC, no decoding), and ``bytes.split``
+   + ``cobs_decode`` + ``decode_frame`` (the same work without the streaming buffer).
+2. Latency from the last byte of an encoder frame written on the pty to the ``wheels/state``
+   message arriving at a subscriber, p50/p99 (target p99 <= 1 ms), beside the raw pty read
+   latency (a thread blocked in select on the slave side, no ROS). The write time is taken
+   just before the (non-blocking, ~10 us) write syscall of the whole frame, so a reader that
+   wins the race is still measured; both ends read CLOCK_MONOTONIC in the bench process.
+
+Run: .venv/bin/python bench/bench_sensor_link.py [--samples N] [--skip-latency]
+"""
+import argparse
+import math
+import os
+import select
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+
+from testbed_drivers.emulators.virtual_mcu import VirtualMcu
+from testbed_drivers.sensor_link import messages as m
+from testbed_drivers.sensor_link.cobs import cobs_decode
+from testbed_drivers.sensor_link.parser import FrameParser
+
+os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 101))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+
+def make_stream(n_samples):
+    out = bytearray(b'\x00')
+    seq = 0
+    for i in range(n_samples):
+        t = i * 5000
+        imu = m.ImuSample((i % 2000 - 1000, 17, -300), (12, -40, 256), (200, -35, -400), 0x0F,
+                          m.IMU_FLAG_MAG_FRESH)
+        out += m.encode_wire(imu, seq & 0xFFFF, t)
+        out += m.encode_wire(m.EncoderCounts((i * 7, -i * 3, i)), (seq + 1) & 0xFFFF, t)
+        seq += 2
+    return bytes(out), 2 * n_samples
+
+
+def best_rate(fn, n_frames, repeat=5):
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        got = fn()
+        best = min(best, time.perf_counter() - t0)
+        assert got == n_frames, (got, n_frames)
+    return n_frames / best
+
+
+def bench_parsing(n_samples=10000):
+    stream, n_frames = make_stream(n_samples)
+    chunk = 4096
+
+    def parser_chunks():
+        p = FrameParser()
+        n = 0
+        for i in range(0, len(stream), chunk):
+            n += len(p.feed(stream[i:i + chunk]))
+        return n
+
+    def split_cobs_only():
+        return sum(1 for part in stream.split(b'\x00') if part and cobs_decode(part))
+
+    def split_cobs_decode():
+        return sum(1 for part in stream.split(b'\x00') if part
+                   and m.decode_frame(cobs_decode(part)))
+
+    print(f'Parsing {n_frames} frames ({len(stream)} bytes, IMU + encoder mix), best of 5:')
+    base1 = best_rate(split_cobs_only, n_frames)
+    base2 = best_rate(split_cobs_decode, n_frames)
+    rate = best_rate(parser_chunks, n_frames)
+    print(f'  baseline split + cobs_decode only (no CRC): {base1:12,.0f} frames/s')
+    print(f'  baseline split + cobs_decode + decode_frame: {base2:11,.0f} frames/s')
+    print(f'  FrameParser.feed, 4 KiB chunks (full checks): {rate:10,.0f} frames/s '
+          f'(target >= 50,000; {rate / base1:.2f} x the COBS-only baseline)')
+    return rate
+
+
+def percentiles(lat_ns):
+    a = np.asarray(lat_ns) / 1e6
+    return np.percentile(a, 50), np.percentile(a, 99), a.max()
+
+
+def bench_raw_pty(n):
+    """Raw pty latency: write a frame, a thread blocked in select reads it (no ROS)."""
+    import serial
+    mcu = VirtualMcu()
+    ser = serial.Serial(mcu.path, 250000, timeout=0)
+    lat = []
+    written = {}
+    done = threading.Event()
+
+    def reader():
+        p = FrameParser()
+        while not done.is_set():
+            r, _, _ = select.select([ser.fileno()], [], [], 0.1)
+            if not r:
+                continue
+            data = ser.read(4096)
+            now = time.monotonic_ns()
+            for f in p.feed(data):
+                if f.msg_type == m.ENCODERS and f.msg.counts[2] in written:
+                    lat.append(now - written[f.msg.counts[2]])
+
+    th = threading.Thread(target=reader, daemon=True)
+    th.start()
+    mcu.boot()
+    time.sleep(0.1)
+    for i in range(1, n + 1):
+        wire = m.encode_wire(m.EncoderCounts((0, 0, i)), i, i * 5000)
+        written[i] = time.monotonic_ns()  # before the write: the reader may win the race
+        mcu.write_raw(wire)
+        time.sleep(0.005)
+    time.sleep(0.2)
+    done.set()
+    th.join(1.0)
+    ser.close()
+    mcu.close()
+    return lat
+
+
+def bench_ros(n):
+    """Latency pty last byte -> wheels/state at a subscriber, driver in its own process."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    link = os.path.join(tempfile.mkdtemp(), 'testbed_sensors')
+    mcu = VirtualMcu(link_path=link)
+    cpr = mcu.config.counts_per_rev
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'testbed_drivers.nodes.sensor_link_driver', '--ros-args',
+         '-p', f'port:={link}', '-p', 'gyro_bias_at_startup:=false',
+         '-p', f'counts_per_revolution:={cpr}'],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init()
+    node = rclpy.create_node('bench_sensor_link_listener')
+    written = {}
+    lat = []
+
+    def on_state(msg):
+        now = time.monotonic_ns()
+        i = int(round(msg.position[2] * cpr / (2 * math.pi)))
+        if i in written:
+            lat.append(now - written[i])
+
+    node.create_subscription(JointState, 'wheels/state', on_state, qos_profile_sensor_data)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    th = threading.Thread(target=ex.spin, daemon=True)
+    th.start()
+    try:
+        mcu.boot()
+        i = 0
+        deadline = time.monotonic() + 30.0
+        # Warm-up until the driver is streaming and discovery is complete.
+        while not lat and time.monotonic() < deadline:
+            i += 1
+            written[i] = time.monotonic_ns()  # just before the write syscall
+            mcu.send_sample(i * 0.005, wheel_angles_rad=(0.0, 0.0, i * 2 * math.pi / cpr),
+                            imu=False)
+            time.sleep(0.005)
+        if not lat:
+            print('  driver did not start streaming within 30 s')
+            return []
+        time.sleep(0.2)
+        lat.clear()
+        for _ in range(n):
+            i += 1
+            written[i] = time.monotonic_ns()  # just before the write syscall
+            mcu.send_sample(i * 0.005, wheel_angles_rad=(0.0, 0.0, i * 2 * math.pi / cpr),
+                            imu=False)
+            time.sleep(0.005)
+        time.sleep(0.3)
+        return list(lat)
+    finally:
+        proc.send_signal(2)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        ex.shutdown(timeout_sec=1.0)
+        th.join(2.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        mcu.close()
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--samples', type=int, default=2000, help='latency samples (200 Hz)')
+    ap.add_argument('--skip-latency', action='store_true')
+    args = ap.parse_args()
+    print(f'CPU count {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}')
+    bench_parsing()
+    if args.skip_latency:
+        return
+    print(f'Latency, {args.samples} frames at 200 Hz (ms):')
+    raw = bench_raw_pty(args.samples)
+    p50, p99, mx = percentiles(raw)
+    print(f'  baseline raw pty read (select + read + parse, same process): p50 {p50:.3f}  '
+          f'p99 {p99:.3f}  max {mx:.3f}  (n={len(raw)})')
+    ros = bench_ros(args.samples)
+    if ros:
+        p50, p99, mx = percentiles(ros)
+        print(f'  pty last byte -> driver process -> wheels/state subscriber: p50 {p50:.3f}  '
+              f'p99 {p99:.3f}  max {mx:.3f}  (n={len(ros)}, target p99 <= 1 ms)')
+
+
+if __name__ == '__main__':
+    main()
