@@ -39,8 +39,8 @@ def test_firmware_defaults_match_python():
         return int(defines[name].rstrip('u'), 0)
 
     regs = Gy80Config().registers()
-    for key, macro in [('l3g_ctrl_reg1', 'SL_L3G_CTRL_REG1'), ('l3g_ctrl_reg4', 'SL_L3G_CTRL_REG4'),
-                       ('adxl_bw_rate', 'SL_ADXL_BW_RATE'),
+    for key, macro in [('l3g_ctrl_reg1', 'SL_L3G_CTRL_REG1'),
+                       ('l3g_ctrl_reg4', 'SL_L3G_CTRL_REG4'), ('adxl_bw_rate', 'SL_ADXL_BW_RATE'),
                        ('adxl_data_format', 'SL_ADXL_DATA_FORMAT'), ('hmc_cra', 'SL_HMC_CRA'),
                        ('hmc_crb', 'SL_HMC_CRB'), ('hmc_mode', 'SL_HMC_MODE')]:
         assert num(macro) == regs[key], macro

@@ -201,7 +201,7 @@ class VirtualMcu:
         self._drop += n_frames
 
     def spike_next_encoder(self, factor: float = 100.0, wheel: Optional[int] = None) -> None:
-        """Multiply the next encoder frame's count(s) by ``factor`` (int32 wrap), one wheel or all."""
+        """Multiply the next encoder frame's counts by ``factor`` (int32 wrap); None = all."""
         self._spike = (factor, wheel)
 
     def set_stuck(self, sensor: str, stuck: bool = True) -> None:

@@ -176,8 +176,8 @@ class SensorLinkDriver(Node):
                                accel_range_g=self.p('accel_range_g'),
                                accel_full_resolution=self.p('accel_full_resolution'),
                                mag_gain_lsb_per_gauss=self.p('mag_gain_lsb_per_gauss'))
-        axes = {n: rotation_matrix(self.p(n), n) for n in ('gyro_axes', 'accel_axes',
-                                                              'mag_axes')}
+        axes = {n: rotation_matrix(self.p(n), n)
+                for n in ('gyro_axes', 'accel_axes', 'mag_axes')}
         hard = self.p('mag_hard_iron_t')
         if len(hard) != 3:
             raise ConfigError('mag_hard_iron_t', f'needs 3 numbers, got {len(hard)}')
@@ -362,7 +362,7 @@ class SensorLinkDriver(Node):
         if hello.adxl_devid != ADXL_DEVID:
             problems.append(f'ADXL345 DEVID 0x{hello.adxl_devid:02X} (expect 0xE5)')
         if hello.hmc_id != HMC_ID:
-            problems.append(f'HMC5883L ID {hello.hmc_id!r} (expect b\'H43\'; QMC5883L clone?)')
+            problems.append(f"HMC5883L ID {hello.hmc_id!r} (expect b'H43'; QMC5883L clone?)")
         try:
             fw = Gy80Config.from_registers(**hello._asdict())
         except ConfigError as exc:
@@ -637,4 +637,3 @@ def main(args=None):
 
 if __name__ == '__main__':
     main()
-
