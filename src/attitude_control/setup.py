@@ -27,7 +27,11 @@ setup(
     zip_safe=True,
     maintainer='Testbed suite maintainers',
     maintainer_email='testbed@example.org',
-    description='Quaternion sliding-mode and adaptive-sliding attitude control with reaction-wheel motor dynamics: pure core (quaternions, trajectories, laws, estimation) and the controller node.',
+    description=(
+        'Quaternion sliding-mode and adaptive-sliding attitude control with '
+        'reaction-wheel motor dynamics: pure core (quaternions, trajectories, laws, '
+        'estimation) and the controller node.'
+    ),
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={

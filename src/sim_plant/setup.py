@@ -27,7 +27,10 @@ setup(
     zip_safe=True,
     maintainer='Testbed suite maintainers',
     maintainer_email='testbed@example.org',
-    description='Simulated 3-DOF air-bearing testbed: rigid body, three reaction wheels on DC motors, disturbances, GY-80 and encoder models, and the plant node.',
+    description=(
+        'Simulated 3-DOF air-bearing testbed: rigid body, three reaction wheels on DC '
+        'motors, disturbances, GY-80 and encoder models, and the plant node.'
+    ),
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={

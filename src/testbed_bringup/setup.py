@@ -27,7 +27,10 @@ setup(
     zip_safe=True,
     maintainer='Testbed suite maintainers',
     maintainer_email='testbed@example.org',
-    description='Composition of the testbed suite: launch files, installed parameter files, the scenario runner, metrics, plots and the main job.',
+    description=(
+        'Composition of the testbed suite: launch files, installed parameter files, the '
+        'scenario runner, metrics, plots and the main job.'
+    ),
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={

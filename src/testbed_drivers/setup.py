@@ -27,7 +27,10 @@ setup(
     zip_safe=True,
     maintainer='Testbed suite maintainers',
     maintainer_email='testbed@example.org',
-    description='Hardware drivers for the testbed: Sabertooth 2x32 serial motor drivers and the GY-80/encoder sensor microcontroller link, with serial-level emulators.',
+    description=(
+        'Hardware drivers for the testbed: Sabertooth 2x32 serial motor drivers and the '
+        'GY-80/encoder sensor microcontroller link, with serial-level emulators.'
+    ),
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={

@@ -87,6 +87,8 @@ def test_reduced_order_lyapunov_on_the_surface():
     dq = Q.axis_angle([1.0, 2.0, -0.5], 0.8)
     q = Q.qmul(dq, d.q_d)
     w = Q.attitude_matrix(dq) @ d.omega_d - LAM * dq[1:]
-    eta_dot = -0.5 * dq[1:] @ (w - Q.attitude_matrix(dq) @ d.omega_d)
+    err = tracking_error(q, w, d.q_d, d.omega_d, d.omega_dot_d, LAM)
+    np.testing.assert_allclose(err.s, 0.0, atol=1e-15)
+    eta_dot = -0.5 * dq[1:] @ err.d_omega                  # from Eq. 11
     V_dot = -2.0 * np.sign(dq[0]) * eta_dot
     assert V_dot == pytest.approx(-LAM * dq[1:] @ dq[1:], rel=1e-12)

@@ -5,21 +5,16 @@ A YAML file (or the controller node's ROS parameters) goes through
 :class:`~attitude_control.validation.Section`, so each error names the file, the key and the rule.
 Keys carry their SI unit in the name (``K_N_m_s_per_rad``, ``phi_rad_s``).
 """
-import math
-
-import numpy as np
-
-from . import quaternion as Q
 from . import trajectories as T
 from .laws.actuator import ActuatorModel
 from .laws.adaptation import AdaptationParams
 from .laws.pd import PDGains
 from .laws.sliding_mode import EQUIVALENT_ACCELERATIONS, SlidingGains, SWITCHING_FUNCTIONS
-from .validation import check_spd, ConfigError, Section  # noqa: F401
+from .validation import (attitude_from, check_inertia_vs_wheels, check_spd,  # noqa: F401
+                         ConfigError, DAMPING_MODES, Section)
 
 CONTROLLER_TYPES = ('smc', 'smc_disturbance', 'adaptive_sliding', 'pd')
 TRAJECTORY_TYPES = ('hold', 'section6', 'section7', 'euler_harmonic', 'eigen_axis_slew')
-DAMPING_MODES = ('relative', 'absolute')
 
 
 class ControllerConfig:
@@ -49,18 +44,6 @@ def actuator_model(sec, defaults=None):
     damping = sec.string('damping', default='relative' if d is None else d.damping,
                          choices=DAMPING_MODES)
     return ActuatorModel(J_w=J_w, T_m=T_m, K_G=K_G, e_max=e_max, damping=damping)
-
-
-def check_inertia_vs_wheels(J, J_w, fail):
-    """J must be SPD and every wheel inertia smaller than the body's (J_b = J - J_w SPD)."""
-    check_spd(J, fail)
-    for i in range(3):
-        if not J_w[i] < J[i, i]:
-            fail(f'wheel inertia J_w[{i}] = {J_w[i]} must be smaller than J[{i}][{i}] = '
-                 f'{J[i, i]}')
-    J_b = J - np.diag(J_w)
-    if np.linalg.eigvalsh(0.5 * (J_b + J_b.T))[0] <= 0.0:
-        fail('J - diag(J_w) must be positive definite (wheels cannot outweigh the body)')
 
 
 def controller_config(sec, period_s, actuator_defaults=None, J_hat0_default=None):
@@ -100,23 +83,6 @@ def controller_config(sec, period_s, actuator_defaults=None, J_hat0_default=None
     return ControllerConfig(type=kind, actuator=act, J_hat0=J_hat0, gains=gains,
                             adaptation=adaptation, pd=pd, period_s=float(period_s),
                             disturbance_estimation=disturbance_estimation)
-
-
-def attitude_from(sec, key):
-    """An attitude given as {yaw_deg, pitch_deg, roll_deg} (3-2-1) or {quaternion_wxyz: [...]}."""
-    a = sec.section(key, required=True)
-    if a.has('quaternion_wxyz'):
-        q = a.vector('quaternion_wxyz', n=4, scalar_ok=False)
-        n = float(np.linalg.norm(q))
-        if abs(n - 1.0) > 1e-6:
-            a.fail('quaternion_wxyz', f'must be a unit quaternion (norm {n:.9g})')
-        a.finish()
-        return q / n
-    yaw = a.number('yaw_deg', default=0.0)
-    pitch = a.number('pitch_deg', default=0.0, ge=-90.0, le=90.0)
-    roll = a.number('roll_deg', default=0.0)
-    a.finish()
-    return Q.from_euler_321(math.radians(yaw), math.radians(pitch), math.radians(roll))
 
 
 def _harmonic(sec, key):

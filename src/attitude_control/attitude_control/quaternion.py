@@ -67,7 +67,10 @@ def M(q):
 
 
 def N(q):
-    """Right matrix form [q]_N of Eq. 4 (erratum E1: the (4,4) entry is w): ``p (x) q == N(q) @ p``."""
+    """Right matrix form [q]_N of Eq. 4: ``p (x) q == N(q) @ p``.
+
+    Erratum E1: the printed (4,4) entry w1 must be w (= w2 of the product).
+    """
     w, x, y, z = q
     return np.array([[w, -x, -y, -z],
                      [x, w, -z, y],

@@ -109,7 +109,7 @@ def section6_path():
 
 
 def section7_path():
-    """The section-7 path [cos 0.1257t, cos 0.0785t, -cos 0.1047t] rad (DERIVATION.md section 9)."""
+    """The section-7 path [cos 0.1257t, cos 0.0785t, -cos 0.1047t] rad (DERIVATION.md sec. 9)."""
     half_pi = 0.5 * math.pi
     return EulerHarmonic321(Harmonic(1.0, 0.1257, half_pi), Harmonic(1.0, 0.0785, half_pi),
                             Harmonic(-1.0, 0.1047, half_pi))

@@ -9,6 +9,10 @@ import numbers
 
 import numpy as np
 
+from . import quaternion as Q
+
+DAMPING_MODES = ('relative', 'absolute')
+
 
 class ConfigError(ValueError):
     """A parameter that breaks a rule; the message names file, key and rule."""
@@ -208,3 +212,32 @@ def check_spd(M, fail):
     eig = np.linalg.eigvalsh(0.5 * (M + M.T))
     if not eig[0] > 0.0:
         fail(f'must be positive definite (smallest eigenvalue {eig[0]:.3g})')
+
+
+def check_inertia_vs_wheels(J, J_w, fail):
+    """J must be SPD and every wheel inertia smaller than the body's (J_b = J - J_w SPD)."""
+    check_spd(J, fail)
+    for i in range(3):
+        if not J_w[i] < J[i, i]:
+            fail(f'wheel inertia J_w[{i}] = {J_w[i]} must be smaller than J[{i}][{i}] = '
+                 f'{J[i, i]}')
+    J_b = J - np.diag(J_w)
+    if np.linalg.eigvalsh(0.5 * (J_b + J_b.T))[0] <= 0.0:
+        fail('J - diag(J_w) must be positive definite (wheels cannot outweigh the body)')
+
+
+def attitude_from(sec, key):
+    """An attitude given as {yaw_deg, pitch_deg, roll_deg} (3-2-1) or {quaternion_wxyz: [...]}."""
+    a = sec.section(key, required=True)
+    if a.has('quaternion_wxyz'):
+        q = a.vector('quaternion_wxyz', n=4, scalar_ok=False)
+        n = float(np.linalg.norm(q))
+        if abs(n - 1.0) > 1e-6:
+            a.fail('quaternion_wxyz', f'must be a unit quaternion (norm {n:.9g})')
+        a.finish()
+        return q / n
+    yaw = a.number('yaw_deg', default=0.0)
+    pitch = a.number('pitch_deg', default=0.0, ge=-90.0, le=90.0)
+    roll = a.number('roll_deg', default=0.0)
+    a.finish()
+    return Q.from_euler_321(math.radians(yaw), math.radians(pitch), math.radians(roll))

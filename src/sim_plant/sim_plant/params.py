@@ -5,9 +5,8 @@ names the file, the key and the rule.
 """
 import math
 
-import numpy as np
-
-from attitude_control.params import attitude_from, check_inertia_vs_wheels, DAMPING_MODES
+from attitude_control.validation import (attitude_from, check_inertia_vs_wheels, DAMPING_MODES,
+                                         Section)
 from .disturbances import (ConstantTorque, GravityOffsetTorque, HarmonicTorque, NoTorque,
                            SumOfTorques)
 from .dynamics import PlantParams, PlantState
@@ -42,7 +41,6 @@ def initial_state(sec):
 
 def disturbance(items, source, path='disturbance'):
     """Torque callable of a ``disturbance`` list (empty or None: no torque)."""
-    from attitude_control.validation import Section
     if items is None or items == []:
         return NoTorque()
     if not isinstance(items, list):
@@ -67,9 +65,3 @@ def disturbance(items, source, path='disturbance'):
                                              sec.number('g_m_s2', default=9.80665, gt=0.0)))
         sec.finish()
     return parts[0] if len(parts) == 1 else SumOfTorques(parts)
-
-
-def true_actuator(params):
-    """(J_w, T_m, K_G, e_max, damping) of the plant, as numpy arrays, for defaults elsewhere."""
-    return dict(J_w=np.asarray(params.J_w), T_m=np.asarray(params.T_m),
-                K_G=np.asarray(params.K_G), e_max=params.e_max, damping=params.damping)

@@ -1,4 +1,5 @@
-"""Build a control law by name from a validated :class:`~attitude_control.params.ControllerConfig`."""
+"""Build a control law by name from a validated
+:class:`~attitude_control.params.ControllerConfig`."""
 from .pd import QuaternionPDController
 from .sliding_mode import SlidingModeController
 

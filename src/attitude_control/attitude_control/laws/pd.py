@@ -2,7 +2,8 @@
 
 The controller a lab would pick instead of sliding mode::
 
-    T_body = -(J_hat omega + J_w Omega) x omega + J_hat_b (A(dq) omega_dot_d - d_omega x A(dq) omega_d)
+    T_body = -(J_hat omega + J_w Omega) x omega
+             + J_hat_b (A(dq) omega_dot_d - d_omega x A(dq) omega_d)
              - K_p sigma eps - K_d d_omega
 
 (sigma eps is the shortest-way attitude error, d_omega = omega - A(dq) omega_d), converted to

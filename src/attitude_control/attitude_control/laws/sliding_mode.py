@@ -3,7 +3,8 @@
 The corrected Eqs. 34-35 (DERIVATION.md section 5) and, with estimators, Eqs. 36-40 (section 6).
 The body torque the law asks for is::
 
-    T_body = -(J_hat omega + J_w Omega) x omega + J_hat_b omega_dot_eq - K s - P sat(s/phi) - tau_hat
+    T_body = -(J_hat omega + J_w Omega) x omega + J_hat_b omega_dot_eq
+             - K s - P sat(s/phi) - tau_hat
 
 with J_hat_b = J_hat - J_w, the sliding variable s = d_omega + lambda sigma eps and the
 equivalent acceleration omega_dot_eq of :mod:`attitude_control.error_kinematics`; the voltage

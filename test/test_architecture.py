@@ -1,0 +1,95 @@
+"""The dependency rules of the suite, checked on the real import graph.
+
+* pure cores import no rclpy and no ROS message package (only ``nodes`` modules may);
+* the plant never depends on a control law: importing every sim_plant core module loads no
+  ``attitude_control.laws`` module;
+* no cycles between packages: attitude_control and testbed_drivers import no other suite
+  package, sim_plant imports only attitude_control's quaternion and validation modules.
+"""
+import ast
+import os
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+SRC = pathlib.Path(__file__).resolve().parents[1] / 'src'
+PACKAGES = ('attitude_control', 'sim_plant', 'testbed_drivers', 'testbed_bringup')
+ROS = ('rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'nav_msgs', 'diagnostic_msgs',
+       'std_srvs', 'trajectory_msgs', 'rosgraph_msgs', 'builtin_interfaces', 'launch',
+       'launch_ros', 'rcl_interfaces')
+
+
+def modules(package):
+    root = SRC / package / package
+    for path in sorted(root.rglob('*.py')):
+        yield path, '.'.join((package,) + path.relative_to(root).with_suffix('').parts)
+
+
+def imported(path, modname):
+    tree = ast.parse(path.read_text(), str(path))
+    pkg_parts = modname.split('.')[:-1] if path.name != '__init__.py' else modname.split('.')
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg_parts[:len(pkg_parts) - node.level + 1]
+                name = '.'.join(base + ([node.module] if node.module else []))
+            else:
+                name = node.module
+            # 'from pkg import mod' imports pkg.mod when mod is a module
+            out.update(f'{name}.{a.name}' for a in node.names)
+    return out
+
+
+#: ROS adapter modules outside a ``nodes`` folder (message construction shared by nodes).
+ADAPTERS = {'testbed_drivers.diagnostics'}
+
+
+def is_node_module(modname):
+    parts = modname.split('.')
+    return 'nodes' in parts or modname in ADAPTERS
+
+
+@pytest.mark.parametrize('package', PACKAGES[:3])
+def test_cores_do_not_import_ros(package):
+    bad = []
+    for path, mod in modules(package):
+        if is_node_module(mod):
+            continue
+        for name in imported(path, mod):
+            if name.split('.')[0] in ROS:
+                bad.append(f'{mod} imports {name}')
+    assert not bad, bad
+
+
+def test_package_dependencies_have_no_cycles():
+    allowed = {
+        'attitude_control': set(),
+        'testbed_drivers': set(),
+        'sim_plant': {'attitude_control.quaternion', 'attitude_control.validation'},
+    }
+    bad = []
+    for package, ok in allowed.items():
+        for path, mod in modules(package):
+            for name in imported(path, mod):
+                top = name.split('.')[0]
+                if top in PACKAGES and top != package and not (
+                        any(name == o or name.startswith(o + '.') for o in ok)
+                        or is_node_module(mod) and top == 'attitude_control'):
+                    bad.append(f'{mod} imports {name}')
+    assert not bad, bad
+
+
+def test_plant_core_loads_no_control_law():
+    core = [mod for _, mod in modules('sim_plant') if not is_node_module(mod)]
+    code = ('import importlib, sys\n'
+            f'for m in {core!r}:\n    importlib.import_module(m)\n'
+            'print(sorted(m for m in sys.modules if m.startswith("attitude_control")))')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True, env=dict(os.environ)).stdout
+    loaded = eval(out.strip().splitlines()[-1])
+    assert loaded and not any('.laws' in m or m.endswith('.params') for m in loaded), loaded
