@@ -46,3 +46,17 @@ def test_firmware_defaults_match_python():
         assert num(macro) == regs[key], macro
     assert (num('SL_FW_MAJOR'), num('SL_FW_MINOR'), num('SL_FW_PATCH')) == FIRMWARE_VERSION
     assert num('SL_COUNTS_PER_REV') == 4096
+
+
+@pytest.mark.skipif(shutil.which('g++') is None, reason='g++ not installed: cannot syntax-check '
+                    'the Arduino sketch')
+@pytest.mark.parametrize('backend', [1, 2], ids=['pcint', 'ls7366r'])
+def test_sketch_syntax_against_arduino_stubs(backend):
+    """No AVR toolchain here: check the sketch's C++ against declarations of the Arduino API."""
+    res = subprocess.run(
+        ['g++', '-fsyntax-only', '-Wall', '-Wextra', '-Werror', '-D__AVR_ATmega2560__',
+         f'-DSL_ENCODER_BACKEND={backend}', f'-I{FIRMWARE / "test" / "arduino_stubs"}',
+         f'-I{FIRMWARE / "lib"}', '-x', 'c++',
+         str(FIRMWARE / 'testbed_sensors' / 'testbed_sensors.ino')],
+        capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
