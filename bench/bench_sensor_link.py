@@ -6,7 +6,9 @@
    + ``cobs_decode`` + ``decode_frame`` (the same work without the streaming buffer).
 2. Latency from the last byte of an encoder frame written on the pty to the ``wheels/state``
    message arriving at a subscriber, p50/p99 (target p99 <= 1 ms), beside the raw pty read
-   latency (a thread blocked in select on the slave side, no ROS). The write time is taken
+   latency (a thread blocked in select on the slave side, no ROS) and the ROS-only latency (a
+   Python JointState publisher process to the same kind of subscriber, no serial): on a shared
+   2-core VM the DDS tail dominates the p99. The write time is taken
    just before the (non-blocking, ~10 us) write syscall of the whole frame, so a reader that
    wins the race is still measured; both ends read CLOCK_MONOTONIC in the bench process.
 
@@ -128,6 +130,58 @@ def bench_raw_pty(n):
     return lat
 
 
+PUBLISHER = """
+import sys, time, rclpy
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+rclpy.init()
+node = rclpy.create_node('bench_sensor_link_probe_pub')
+pub = node.create_publisher(JointState, 'bench_probe', qos_profile_sensor_data)
+t_end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < t_end:
+    msg = JointState()
+    msg.name = ['wheel_x', 'wheel_y', 'wheel_z']
+    msg.position = [float(time.monotonic_ns()), 0.0, 0.0]
+    msg.velocity = [0.0, 0.0, 0.0]
+    pub.publish(msg)
+    time.sleep(0.005)
+"""
+
+
+def bench_ros_baseline(n):
+    """ROS alone: JointState from a Python publisher process to a subscriber here, 200 Hz."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    warmup_s = 5.0
+    proc = subprocess.Popen([sys.executable, '-c', PUBLISHER, str(warmup_s + n * 0.0055 + 1)])
+    rclpy.init()
+    node = rclpy.create_node('bench_sensor_link_probe_sub')
+    lat = []
+    node.create_subscription(
+        JointState, 'bench_probe',
+        lambda msg: lat.append(time.monotonic_ns() - int(msg.position[0])),
+        qos_profile_sensor_data)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    th = threading.Thread(target=ex.spin, daemon=True)
+    th.start()
+    try:
+        time.sleep(warmup_s)
+        lat.clear()
+        deadline = time.monotonic() + n * 0.0055 + 10
+        while len(lat) < n and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return list(lat[:n])
+    finally:
+        proc.wait(30)
+        ex.shutdown(timeout_sec=1.0)
+        th.join(2.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
 def bench_ros(n):
     """Latency pty last byte -> wheels/state at a subscriber, driver in its own process."""
     import rclpy
@@ -209,6 +263,11 @@ def main():
     p50, p99, mx = percentiles(raw)
     print(f'  baseline raw pty read (select + read + parse, same process): p50 {p50:.3f}  '
           f'p99 {p99:.3f}  max {mx:.3f}  (n={len(raw)})')
+    base = bench_ros_baseline(args.samples)
+    if base:
+        p50, p99, mx = percentiles(base)
+        print(f'  baseline ROS only (Python JointState publisher process -> subscriber): '
+              f'p50 {p50:.3f}  p99 {p99:.3f}  max {mx:.3f}  (n={len(base)})')
     ros = bench_ros(args.samples)
     if ros:
         p50, p99, mx = percentiles(ros)
