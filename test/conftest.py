@@ -6,9 +6,11 @@ process or as child processes, which inherit the environment) never see another 
 """
 import os
 import pathlib
+import sys
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config'
+sys.path.insert(0, str(REPO / 'test'))     # shared helpers (ros_helpers.py)
 
 if 'TESTBED_KEEP_DOMAIN' not in os.environ:
     os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 101)

@@ -36,6 +36,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'controller = attitude_control.nodes.controller_node:main',
             'estimator = attitude_control.nodes.estimator_node:main',
         ],
     },

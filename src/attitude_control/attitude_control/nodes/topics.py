@@ -1,0 +1,48 @@
+"""The topic contract in code: names (relative, so a namespace can hold a second testbed), QoS
+profiles and units. docs/interfaces.md is the prose version; both nodes and tests import these.
+"""
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
+                       ReliabilityPolicy)
+
+IMU_RAW = 'imu/data_raw'              # sensor_msgs/Imu: rad/s, m/s^2 specific force, imu_link
+IMU_MAG = 'imu/mag'                   # sensor_msgs/MagneticField: tesla
+IMU_DATA = 'imu/data'                 # sensor_msgs/Imu: orientation body in lab + rates
+WHEELS_STATE = 'wheels/state'         # sensor_msgs/JointState: wheel_x/y/z, rad, rad/s
+VOLTAGE_CMD = 'wheels/voltage_cmd'    # std_msgs/Float64MultiArray: [V_x, V_y, V_z] volts
+ESTOP = 'estop'                       # std_msgs/Bool, latched
+REFERENCE = 'attitude/reference'      # trajectory_msgs/MultiDOFJointTrajectory (q_d, w_d, w_dot_d)
+GROUND_TRUTH = 'attitude/ground_truth'  # nav_msgs/Odometry (simulated plant only)
+SLIDING = 'controller/sliding_surface'          # geometry_msgs/Vector3Stamped, rad/s
+ATTITUDE_ERROR = 'controller/attitude_error'    # geometry_msgs/Vector3Stamped, rad (roll,
+#                                                 pitch, yaw Euler errors, 3-2-1)
+INERTIA_ESTIMATE = 'controller/inertia_estimate'  # std_msgs/Float64MultiArray, kg m^2
+DISTURBANCE_ESTIMATE = 'controller/disturbance_estimate'  # geometry_msgs/Vector3Stamped, N m
+VOLTAGE_TELEMETRY = 'controller/voltage'         # geometry_msgs/Vector3Stamped, V (stamped
+#                                                 copy of wheels/voltage_cmd)
+CONTROLLER_STATUS = 'controller/status'         # diagnostic_msgs/DiagnosticStatus
+DIAGNOSTICS = '/diagnostics'                    # diagnostic_msgs/DiagnosticArray
+
+ARM_SERVICE = 'controller/arm'                   # std_srvs/SetBool
+RESET_ESTIMATES_SERVICE = 'controller/reset_estimates'    # std_srvs/Trigger
+RESTART_TRAJECTORY_SERVICE = 'controller/restart_trajectory'  # std_srvs/Trigger
+
+WHEEL_NAMES = ('wheel_x', 'wheel_y', 'wheel_z')
+IMU_FRAME = 'imu_link'
+BODY_FRAME = 'base_link'
+LAB_FRAME = 'lab'
+INERTIA_LABELS = ('J11', 'J12', 'J13', 'J22', 'J23', 'J33')
+
+#: Sensor topics: best effort, keep last 5 (subscribe best effort too).
+SENSOR_QOS = qos_profile_sensor_data
+#: Wheel voltage commands: reliable, keep last 10.
+COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+#: E-stop: reliable and transient-local, so a late subscriber still sees a latched true.
+ESTOP_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Telemetry and reference: reliable, keep last 10.
+TELEMETRY_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.VOLATILE)

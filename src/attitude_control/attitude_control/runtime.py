@@ -1,0 +1,215 @@
+"""The controller's run-time logic, free of ROS: inputs, safety supervisor, one control step.
+
+The node feeds it checked inputs and calls :meth:`ControllerRuntime.step` once per control
+period; it returns the voltages to publish (always finite, 0 V whenever the inputs cannot be
+trusted), the reference and the telemetry. Times are on one *control clock* chosen by the node:
+the simulated time (input stamps) with use_sim_time, the steady clock otherwise.
+
+Safety (docs/interfaces.md, "Safe state"): 0 V when disarmed, on e-stop, when an input is older
+than ``input_timeout_s``, after a malformed or non-finite input, and when a wheel is faster than
+``wheel_speed_limit_rad_s``. Every fault disarms and stays latched until :meth:`arm` succeeds,
+which needs fresh, valid inputs and no e-stop.
+"""
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from . import quaternion as Q
+from .error_kinematics import euler_errors_321, tracking_error
+from .laws import Measurement
+
+ZERO = np.zeros(3)
+
+
+@dataclass
+class RuntimeConfig:
+    """Supervisor settings: input_timeout_s (s), wheel_speed_limit_rad_s, auto_arm, lam (1/s,
+    for telemetry while disarmed)."""
+
+    input_timeout_s: float = 0.1
+    wheel_speed_limit_rad_s: float = 1100.0
+    auto_arm: bool = False
+    lam: float = 1.0
+
+
+@dataclass
+class _Input:
+    value: object = None
+    t: float = None          # arrival/stamp time on the control clock, s
+    stamp: float = None      # message stamp, s (for ordering checks)
+
+
+@dataclass
+class StepResult:
+    """What one control step produces."""
+
+    t: float
+    e_a: np.ndarray
+    reference: object
+    state: str
+    armed: bool
+    fault: str
+    computed: bool = False                 # the law ran (armed, inputs good)
+    s: np.ndarray = field(default_factory=lambda: ZERO.copy())
+    euler_error: np.ndarray = field(default_factory=lambda: ZERO.copy())
+    error_angle_rad: float = float('nan')
+    J_hat: np.ndarray = None
+    tau_hat: np.ndarray = None
+    saturated: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
+    adapting: bool = False
+
+
+class ControllerRuntime:
+    """Inputs + supervisor + law + trajectory.
+
+    Args:
+        law: an :class:`~attitude_control.laws.base.AttitudeController`.
+        trajectory: object with ``reference(t)``.
+        config: :class:`RuntimeConfig`.
+    """
+
+    def __init__(self, law, trajectory, config):
+        self.law = law
+        self.trajectory = trajectory
+        self.config = config
+        self.attitude = _Input()
+        self.wheels = _Input()
+        self.armed = False
+        self.estop = False
+        self.fault = ''
+        self.t_traj0 = None
+        self.ticks = 0
+        self._auto_armed = False
+        self.rejected = {}
+
+    # --- inputs -------------------------------------------------------------------------
+    def on_attitude(self, t, q, omega, stamp=None):
+        """A checked imu/data sample (q paper quaternion, omega rad/s) at control time t."""
+        self.attitude = _Input((q, omega), t, stamp)
+
+    def on_wheels(self, t, Omega, stamp=None):
+        """A checked wheels/state sample (Omega rad/s relative to the body) at time t."""
+        self.wheels = _Input(Omega, t, stamp)
+
+    def on_bad_input(self, topic, reason):
+        """A rejected message: counted, and a fault (0 V, disarm) if it was not a stamp issue."""
+        key = f'{topic}: {reason.split(" (")[0]}'
+        self.rejected[key] = self.rejected.get(key, 0) + 1
+        self._set_fault(f'bad input on {topic}: {reason}')
+
+    def set_estop(self, active):
+        """E-stop on (0 V, disarmed) or off (stays disarmed until armed)."""
+        self.estop = bool(active)
+        if self.estop:
+            self.armed = False
+
+    # --- services -----------------------------------------------------------------------
+    def arm(self, on, t):
+        """Arm or disarm; returns (success, message)."""
+        if not on:
+            self.armed = False
+            return True, 'disarmed'
+        if self.estop:
+            return False, 'e-stop is active'
+        problem = self._input_problem(t)
+        if problem:
+            return False, f'cannot arm: {problem}'
+        self.fault = ''
+        self.armed = True
+        return True, 'armed'
+
+    def reset_estimates(self):
+        """Initial J_hat and tau_hat."""
+        self.law.reset()
+
+    def restart_trajectory(self, t):
+        """The trajectory's time origin becomes t."""
+        self.t_traj0 = t
+
+    # --- the control step ---------------------------------------------------------------
+    def _set_fault(self, text):
+        if not self.fault:
+            self.fault = text
+        self.armed = False
+
+    def _input_problem(self, t):
+        timeout = self.config.input_timeout_s
+        for name, inp in (('imu/data', self.attitude), ('wheels/state', self.wheels)):
+            if inp.t is None:
+                return f'no {name} received yet'
+            if t - inp.t > timeout + 1e-9:
+                return f'{name} is stale ({t - inp.t:.3f} s old, timeout {timeout:g} s)'
+        return ''
+
+    @property
+    def inputs_seen(self):
+        """True once both inputs have arrived at least once."""
+        return self.attitude.t is not None and self.wheels.t is not None
+
+    def state_name(self):
+        """'estop', 'fault', 'armed', 'disarmed' or 'waiting_for_inputs'."""
+        if self.estop:
+            return 'estop'
+        if self.fault:
+            return 'fault'
+        if self.armed:
+            return 'armed'
+        return 'disarmed' if self.inputs_seen else 'waiting_for_inputs'
+
+    def step(self, t):
+        """One control period at control-clock time t (s)."""
+        if self.t_traj0 is None:
+            self.t_traj0 = t
+        ref = self.trajectory.reference(t - self.t_traj0)
+        problem = self._input_problem(t)
+        if problem and self.armed and self.inputs_seen:
+            self._set_fault(problem)
+        if not problem and not self._auto_armed and self.config.auto_arm and not self.estop:
+            self._auto_armed = True
+            self.arm(True, t)
+        if not problem:
+            Omega = self.wheels.value
+            limit = self.config.wheel_speed_limit_rad_s
+            fast = np.flatnonzero(np.abs(Omega) > limit)
+            if fast.size:
+                i = int(fast[0])
+                self._set_fault(f'wheel {"xyz"[i]} at {Omega[i]:.1f} rad/s exceeds the limit '
+                                f'{limit:g} rad/s')
+        self.ticks += 1
+        result = StepResult(t=t, e_a=ZERO.copy(), reference=ref, state=self.state_name(),
+                            armed=self.armed, fault=self.fault or problem)
+        if problem:
+            return result
+        q, omega = self.attitude.value
+        meas = Measurement(q=q, omega=omega, Omega=self.wheels.value)
+        if self.armed and not self.estop:
+            out = self.law.compute(t, meas, ref)
+            e = np.asarray(out.e_a, dtype=float)
+            if not np.all(np.isfinite(e)):           # never publish a non-finite voltage
+                self._set_fault('the law returned a non-finite voltage')
+                result.state, result.armed, result.fault = 'fault', False, self.fault
+                return result
+            tele = out.telemetry
+            result.e_a = e
+            result.computed = True
+            result.s = tele.s
+            result.error_angle_rad = tele.error_angle_rad
+            result.J_hat, result.tau_hat = tele.J_hat, tele.tau_hat
+            result.saturated, result.adapting = tele.saturated, tele.adapting
+        else:
+            err = tracking_error(q, omega, ref.q_d, ref.omega_d, ref.omega_dot_d,
+                                 self.config.lam)
+            result.s = err.s
+            result.error_angle_rad = Q.error_angle(err.dq)
+        result.euler_error = euler_errors_321(q, ref.q_d)
+        if result.J_hat is None:
+            est = getattr(self.law, 'estimators', None)
+            result.J_hat = est.J_hat if est is not None else self.law.J_hat0
+            result.tau_hat = est.tau_hat if est is not None else ZERO.copy()
+        return result
+
+
+def finite_or_zero(values):
+    """Voltages safe to publish: any non-finite entry makes the whole command 0 V."""
+    return [float(v) for v in values] if all(math.isfinite(v) for v in values) else [0.0] * 3

@@ -1,0 +1,181 @@
+"""The controller node as a separate process on a real ROS graph (Fast DDS, isolated domain),
+fed by an in-test probe at 100 Hz on the steady clock: safety behaviour and bad parameters."""
+import math
+import os
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Bool, Float64MultiArray
+from std_srvs.srv import SetBool
+
+from attitude_control import quaternion as Q
+from attitude_control.nodes import topics
+from ros_helpers import CONFIG, NodeProcess, Probe, wait_until
+
+CONTROLLER = 'attitude_control.nodes.controller_node'
+PERIOD = 0.01
+TIMEOUT = 0.1
+DDS_MARGIN = 0.005      # delivery latency of the two messages that bound the measurement, s
+
+
+class Feeder:
+    """Publishes imu/data and wheels/state at 100 Hz from the probe's executor."""
+
+    def __init__(self, probe):
+        self.probe = probe
+        self.imu_pub = probe.node.create_publisher(Imu, topics.IMU_DATA, topics.SENSOR_QOS)
+        self.wheel_pub = probe.node.create_publisher(JointState, topics.WHEELS_STATE,
+                                                     topics.SENSOR_QOS)
+        self.estop_pub = probe.node.create_publisher(Bool, topics.ESTOP, topics.ESTOP_QOS)
+        self.imu_on = True
+        self.imu_nan = False
+        self.wheels_short = False
+        self.last_imu_time = None
+        self.q = Q.from_euler_321(0.05, -0.03, 0.02)     # 3-4 deg off the held identity
+        probe.node.create_timer(PERIOD, self.tick)
+
+    def tick(self):
+        now = self.probe.node.get_clock().now().to_msg()
+        if self.imu_on:
+            m = Imu()
+            m.header.stamp = now
+            m.header.frame_id = 'imu_link'
+            x, y, z, w = Q.to_xyzw(self.q)
+            if self.imu_nan:
+                x = float('nan')
+            m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w = x, y, z, w
+            self.imu_pub.publish(m)
+            self.last_imu_time = time.monotonic()
+        j = JointState()
+        j.header.stamp = now
+        j.name = list(topics.WHEEL_NAMES[:2] if self.wheels_short else topics.WHEEL_NAMES)
+        j.position = [0.0] * len(j.name)
+        j.velocity = [10.0] * len(j.name)
+        self.wheel_pub.publish(j)
+
+
+@pytest.fixture
+def graph():
+    probe = Probe('controller_test')
+    probe.collect(Float64MultiArray, topics.VOLTAGE_CMD, topics.COMMAND_QOS)
+    probe.collect(DiagnosticArray, topics.DIAGNOSTICS, 10)
+    feeder = Feeder(probe)
+    ctl = NodeProcess(CONTROLLER, params_file=os.path.join(CONFIG, 'controller.yaml'),
+                      params={'auto_arm': 'true', 'input_timeout_s': TIMEOUT,
+                              'trajectory.type': 'hold'})
+    try:
+        wait_until(lambda: nonzero_after(probe, 0.0), 30.0, what='first non-zero command')
+        yield probe, feeder, ctl
+    finally:
+        code, out, err = ctl.stop()
+        probe.close()
+    cmds = [m.data for _, m in probe.messages(topics.VOLTAGE_CMD)]
+    assert cmds and all(len(c) == 3 and all(math.isfinite(v) for v in c) for c in cmds)
+    assert all(abs(v) <= 40.0 for c in cmds for v in c)
+    assert code == 0, err
+
+
+def nonzero_after(probe, t):
+    return [r for r, m in probe.messages(topics.VOLTAGE_CMD) if r > t and any(m.data)]
+
+
+def zero_after(probe, t):
+    return [r for r, m in probe.messages(topics.VOLTAGE_CMD) if r > t and not any(m.data)]
+
+
+def arm(probe, on=True):
+    return probe.call(SetBool, topics.ARM_SERVICE, SetBool.Request(data=on))
+
+
+def diag_errors(probe, since):
+    out = []
+    for r, msg in probe.messages(topics.DIAGNOSTICS):
+        for s in msg.status:
+            if r > since and s.name == 'attitude_controller' and s.level == b'\x02':
+                out.append(s.message)
+    return out
+
+
+def test_imu_silence_gives_zero_within_two_periods_of_the_timeout(graph):
+    probe, feeder, _ = graph
+    feeder.imu_on = False
+    time.sleep(0.02)
+    t_last = feeder.last_imu_time
+    t_zero = wait_until(lambda: zero_after(probe, t_last), 5.0, what='0 V')[0]
+    assert t_zero - (t_last + TIMEOUT) <= 2 * PERIOD + DDS_MARGIN
+    # latched: fresh data alone does not resume; re-arming does
+    feeder.imu_on = True
+    time.sleep(0.3)
+    assert not nonzero_after(probe, time.monotonic() - 0.2)
+    assert any('stale' in m for m in diag_errors(probe, t_last))
+    assert arm(probe).success
+    wait_until(lambda: nonzero_after(probe, time.monotonic() - 0.05), 5.0, what='resume')
+
+
+def test_estop_gives_zero_on_the_next_cycle_and_needs_rearm(graph):
+    probe, feeder, _ = graph
+    t0 = time.monotonic()
+    feeder.estop_pub.publish(Bool(data=True))
+    t_zero = wait_until(lambda: zero_after(probe, t0), 5.0, what='0 V')[0]
+    assert t_zero - t0 <= PERIOD + DDS_MARGIN
+    time.sleep(0.2)
+    assert not nonzero_after(probe, t_zero)
+    assert not arm(probe).success                  # refused while the e-stop is active
+    feeder.estop_pub.publish(Bool(data=False))
+    time.sleep(0.2)
+    assert not nonzero_after(probe, t_zero)         # cleared, but still disarmed
+    wait_until(lambda: arm(probe).success, 5.0, what='arm after clearing the e-stop')
+    wait_until(lambda: nonzero_after(probe, time.monotonic() - 0.05), 5.0, what='resume')
+
+
+def test_disarmed_gives_zero(graph):
+    probe, _, _ = graph
+    assert arm(probe, False).success
+    t0 = time.monotonic()
+    time.sleep(0.3)
+    later = [m.data for r, m in probe.messages(topics.VOLTAGE_CMD) if r > t0 + 0.05]
+    assert later and all(not any(c) for c in later)
+
+
+@pytest.mark.parametrize('fault', ['nan', 'wrong_length'])
+def test_bad_input_gives_zero_and_an_error_until_good_data_and_rearm(graph, fault):
+    probe, feeder, _ = graph
+    t0 = time.monotonic()
+    if fault == 'nan':
+        feeder.imu_nan = True
+    else:
+        feeder.wheels_short = True
+    wait_until(lambda: zero_after(probe, t0), 5.0, what='0 V')
+    wait_until(lambda: any('bad input' in m for m in diag_errors(probe, t0)), 5.0,
+               what='a diagnostics error')
+    time.sleep(0.2)
+    assert not arm(probe).success                   # the bad data is still arriving
+    feeder.imu_nan = feeder.wheels_short = False
+    time.sleep(0.3)
+    assert not nonzero_after(probe, time.monotonic() - 0.2)    # good data alone: still 0 V
+    wait_until(lambda: arm(probe).success, 5.0, what='re-arm')
+    wait_until(lambda: nonzero_after(probe, time.monotonic() - 0.05), 5.0, what='resume')
+
+
+BAD_PARAMS = {
+    'out_of_range_gain': ({'controller.phi_rad_s': '-0.5'}, 'controller.phi_rad_s'),
+    'wrong_type': ({'controller.e_max_V': 'forty'}, 'controller.e_max_V'),
+    'inertia_not_positive_definite': (
+        {'controller.J_hat0_kg_m2': '[1.0,0.0,0.0,0.0,1.0,0.0,0.0,0.0,-1.0]'},
+        'controller.J_hat0_kg_m2'),
+    'negative_gain_vector': ({'controller.K_N_m_s_per_rad': '[4.0,-4.0,4.0]'},
+                             'controller.K_N_m_s_per_rad[1]'),
+    'unknown_law': ({'controller.type': 'lqr'}, 'controller.type'),
+}
+
+
+@pytest.mark.parametrize('case', sorted(BAD_PARAMS))
+def test_bad_parameters_refuse_to_start(case):
+    params, name = BAD_PARAMS[case]
+    proc = NodeProcess(CONTROLLER, params_file=os.path.join(CONFIG, 'controller.yaml'),
+                       params=params)
+    code, out, err = proc.wait(timeout=30.0)
+    assert code != 0
+    assert name in err, err

@@ -1,0 +1,116 @@
+"""Helpers for tests on a real ROS graph: node processes and an in-test probe node.
+
+Node processes are started with the project's interpreter (so they find the packages and the
+ROS wheels) and inherit the run's isolated ROS_DOMAIN_ID (test/conftest.py).
+"""
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CONFIG = os.path.join(REPO, 'config')
+
+
+class NodeProcess:
+    """A node started as ``python -m module --ros-args ...`` in its own process."""
+
+    def __init__(self, module, *ros_args, params_file=None, params=None, env=None):
+        cmd = [sys.executable, '-m', module, '--ros-args']
+        if params_file:
+            cmd += ['--params-file', params_file]
+        for k, v in (params or {}).items():
+            cmd += ['-p', f'{k}:={v}']
+        cmd += list(ros_args)
+        self.cmd = cmd
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, env=env or dict(os.environ), cwd=REPO)
+        self._out = None
+
+    def alive(self):
+        return self.proc.poll() is None
+
+    def wait(self, timeout=20.0):
+        """Wait for exit; returns (code, stdout, stderr)."""
+        try:
+            out, err = self.proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, err = self.proc.communicate()
+        self._out = (out, err)
+        return self.proc.returncode, out, err
+
+    def stop(self, sig=signal.SIGINT, timeout=10.0):
+        """Send a signal and wait; returns (code, stdout, stderr)."""
+        if self.alive():
+            self.proc.send_signal(sig)
+        return self.wait(timeout)
+
+
+def wait_until(predicate, timeout, period=0.01, what='condition'):
+    """Poll ``predicate`` until true or raise AssertionError after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(period)
+    raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+
+
+class Probe:
+    """An rclpy node spun in a background thread, to publish, collect and call services."""
+
+    def __init__(self, name='probe'):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        if not rclpy.ok():
+            rclpy.init()
+        self.rclpy = rclpy
+        self.node = rclpy.create_node(name)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self.received = {}
+        self._stop = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self._stop:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def collect(self, msg_type, topic, qos, keep=100000):
+        """Subscribe and keep (receive_time, msg) pairs."""
+        self.received[topic] = []
+
+        def cb(msg):
+            with self.lock:
+                lst = self.received[topic]
+                lst.append((time.monotonic(), msg))
+                if len(lst) > keep:
+                    del lst[0]
+        self.node.create_subscription(msg_type, topic, cb, qos)
+
+    def messages(self, topic):
+        with self.lock:
+            return list(self.received.get(topic, []))
+
+    def last(self, topic):
+        msgs = self.messages(topic)
+        return msgs[-1][1] if msgs else None
+
+    def call(self, srv_type, name, request, timeout=10.0):
+        client = self.node.create_client(srv_type, name)
+        wait_until(lambda: client.service_is_ready(), timeout, what=f'service {name}')
+        fut = client.call_async(request)
+        wait_until(lambda: fut.done(), timeout, what=f'response of {name}')
+        return fut.result()
+
+    def close(self):
+        self._stop = True
+        self.thread.join(timeout=5)
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
