@@ -1,0 +1,270 @@
+"""ROS 2 node ``sim_plant``: the simulated testbed on the topic contract (docs/interfaces.md).
+
+Thin wrapper: the physics is :class:`sim_plant.plant.Plant`, the stepping protocol, command
+hold/timeout, e-stop and sensor sampling are :class:`sim_plant.sim_runtime.SimRuntime`, the
+parameters are validated by :mod:`sim_plant.ros_params`, the messages are built by
+:mod:`sim_plant.nodes.conversions`.
+
+Topics (relative names from ``attitude_control.nodes.topics``):
+
+* publishes ``imu/data_raw``, ``imu/mag`` (new readings only), ``wheels/state``, ``imu/data``
+  (truth, optional) with sensor-data QoS; ``attitude/ground_truth`` (reliable); ``/clock``
+  (reliable, keep last 10) and ``/diagnostics`` (~1 Hz wall and at once on a state change);
+* subscribes ``wheels/voltage_cmd`` (reliable) and ``estop`` (reliable, transient local).
+
+Every stamp is the simulated time t0 + k T in integer nanoseconds (t0 = 0); the plant owns the
+clock and never uses ``use_sim_time``. Per control instant the sensor topics and the ground
+truth are published first, then ``/clock``.
+
+Time modes (parameter ``time_mode``):
+
+* ``lockstep``: once ``wheels/voltage_cmd`` has a publisher and ``imu/data`` or
+  ``wheels/state`` a subscriber, wait ``lockstep.start_grace_s`` (wall) and publish the state
+  at t0; re-publish that same state every ``lockstep.resend_period_s`` until the first command
+  arrives; every command then advances exactly one period and publishes the state at t_{k+1};
+  at ``duration_s`` stop stepping, report finished on /diagnostics, ignore further commands.
+* ``realtime``: a steady-clock timer at ``control_rate_hz`` steps with the last command
+  (zero-order hold) and applies 0 V once it is older than ``command_timeout_s``.
+
+Run: ``plant --ros-args --params-file config/sim_plant.yaml`` (or
+``python -m sim_plant.nodes.plant_node ...``). A bad parameter stops the node at start with
+one error naming it and exit code 2.
+"""
+import array
+import sys
+import time
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Imu, JointState, MagneticField
+from std_msgs.msg import Bool, Float64MultiArray
+
+from attitude_control.nodes import topics
+from attitude_control.validation import ConfigError
+from sim_plant import ros_params
+from sim_plant.sim_runtime import SimRuntime
+from . import conversions as conv
+
+NODE_NAME = 'sim_plant'
+#: Overrides with these prefixes must be plant parameters (a typo must not fall back silently).
+OWN_PREFIXES = ('plant.', 'initial.', 'disturbance.', 'sensors.', 'lockstep.')
+CLOCK_QOS = QoSProfile(depth=10)          # reliable: reaches best-effort TimeSource readers too
+LOCKSTEP_POLL_S = 0.02
+
+
+def _plain(value):
+    """Parameter value as plain Python (rclpy gives array.array for numeric arrays)."""
+    if isinstance(value, array.array):
+        return value.tolist()
+    if isinstance(value, tuple):
+        return list(value)
+    return value
+
+
+def _descriptor(name, p, final):
+    extra = {}
+    if final and p.lo is not None and p.kind == 'double':
+        extra['floating_point_range'] = [FloatingPointRange(
+            from_value=float(p.lo), to_value=float(p.hi), step=0.0)]
+    elif final and p.lo is not None and p.kind == 'integer':
+        extra['integer_range'] = [IntegerRange(from_value=int(p.lo), to_value=int(p.hi),
+                                               step=1)]
+    # dynamic typing: the checks (and the messages naming the parameter) are ros_params'
+    return ParameterDescriptor(name=name, description=p.description, dynamic_typing=True,
+                               additional_constraints=p.constraints,
+                               read_only=final and p.read_only, **extra)
+
+
+class PlantNode(Node):
+    """The simulated plant (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        """Declare and validate the parameters (ConfigError on a bad one), create the topics."""
+        super().__init__(NODE_NAME, **kwargs)
+        self.cfg = self._load_parameters()
+        self.rt = SimRuntime(self.cfg)
+        cfg = self.cfg
+        self.pub_raw = self.create_publisher(Imu, topics.IMU_RAW, topics.SENSOR_QOS)
+        self.pub_mag = self.create_publisher(MagneticField, topics.IMU_MAG, topics.SENSOR_QOS)
+        self.pub_wheels = self.create_publisher(JointState, topics.WHEELS_STATE,
+                                                topics.SENSOR_QOS)
+        self.pub_imu_data = (self.create_publisher(Imu, topics.IMU_DATA, topics.SENSOR_QOS)
+                             if cfg.publish_imu_data else None)
+        self.pub_truth = self.create_publisher(Odometry, topics.GROUND_TRUTH,
+                                               topics.TELEMETRY_QOS)
+        self.pub_clock = (self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
+                          if cfg.publish_clock else None)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.sub_cmd = self.create_subscription(Float64MultiArray, topics.VOLTAGE_CMD,
+                                                self._on_command, topics.COMMAND_QOS)
+        self.create_subscription(Bool, topics.ESTOP, self._on_estop, topics.ESTOP_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if cfg.time_mode == 'lockstep':
+            self.create_timer(LOCKSTEP_POLL_S, self._on_lockstep_poll, clock=steady)
+        else:
+            self.create_timer(cfg.period_s, self._on_realtime_tick, clock=steady)
+        self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics, clock=steady)
+        self.add_on_set_parameters_callback(self._on_set)
+        self._stamp_ns = 0
+        self._state_text = None
+        self.hardware_id = f'simulated testbed ({cfg.time_mode}, {cfg.control_rate_hz:g} Hz)'
+        if self.get_parameter('use_sim_time').value:
+            self.get_logger().warning('use_sim_time is true, but the plant owns the clock: it '
+                                      'stamps with its simulated time and runs its timers on '
+                                      'the steady clock regardless')
+        self.get_logger().info(
+            f'{cfg.time_mode} at {cfg.control_rate_hz:g} Hz, {cfg.substeps} RK4 sub-steps, '
+            f'IMU {cfg.imu_per_period}x per period, noise {"on" if cfg.noise else "off"} '
+            f'(seed {cfg.seed}), duration {cfg.duration_s:g} s (0: forever)')
+
+    # ------------------------------------------------------------------ parameters
+    def _load_parameters(self):
+        """Declare everything, validate with ros_params.load, then lock the descriptors."""
+        overrides = getattr(self, '_parameter_overrides', {}) or {}
+        for name in sorted(overrides):
+            if name not in ros_params.PARAMETERS and name != 'use_sim_time':
+                if name.startswith(OWN_PREFIXES) or '.' not in name:
+                    raise ConfigError(f'{ros_params.SOURCE}: {name}: unknown parameter of '
+                                      f'the plant node (see config/sim_plant.yaml)')
+                self.get_logger().warning(f'ignoring unknown parameter {name}')
+        values = {}
+        for name, p in ros_params.PARAMETERS.items():
+            try:
+                self.declare_parameter(name, p.default, _descriptor(name, p, final=False))
+            except ParameterException as exc:
+                raise ConfigError(f'{ros_params.SOURCE}: {name}: {exc}') from None
+            values[name] = _plain(self.get_parameter(name).value)
+        cfg = ros_params.load(values)
+        for name, p in ros_params.PARAMETERS.items():
+            try:
+                self.set_descriptor(name, _descriptor(name, p, final=True))
+            except ParameterException as exc:
+                raise ConfigError(f'{ros_params.SOURCE}: {name}: {exc}') from None
+        return cfg
+
+    def _on_set(self, params):
+        for prm in params:
+            if prm.name == 'command_timeout_s':
+                try:
+                    self.rt.command_timeout_s = ros_params.check_command_timeout(
+                        _plain(prm.value))
+                except ConfigError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ inputs
+    def _on_command(self, msg):
+        res = self.rt.command(list(msg.data), time.monotonic())
+        if res.cause is not None:
+            self.get_logger().warning(
+                f'rejected wheels/voltage_cmd ({res.cause}: need exactly 3 finite volts, got '
+                f'{len(msg.data)} values); holding 0 V '
+                f'[{sum(self.rt.rejected.values())} rejected so far]',
+                throttle_duration_sec=1.0)
+        if res.ignored == 'before_start':
+            self.get_logger().warning('wheels/voltage_cmd before the t0 state: ignored',
+                                      throttle_duration_sec=1.0)
+        if res.snapshot is not None:
+            self._publish(res.snapshot)
+            if self.rt.finished:
+                self.get_logger().info(f'finished: {self.rt.k} periods, simulated time '
+                                       f'{self.rt.t_s:.6g} s; further commands are ignored')
+                self._publish_diagnostics()
+
+    def _on_estop(self, msg):
+        if self.rt.set_estop(msg.data):
+            self.get_logger().warning('e-stop ACTIVE: the plant applies 0 V' if msg.data
+                                      else 'e-stop cleared')
+            self._publish_diagnostics()
+
+    # ------------------------------------------------------------------ time modes
+    def _graph_ready(self):
+        sensors_read = (self.pub_wheels.get_subscription_count() >= 1
+                        or self.count_subscribers(self.pub_imu_data.topic_name
+                                                  if self.pub_imu_data is not None
+                                                  else topics.IMU_DATA) >= 1)
+        return sensors_read and self.count_publishers(self.sub_cmd.topic_name) >= 1
+
+    def _on_lockstep_poll(self):
+        was_started = self.rt.started
+        snap = self.rt.lockstep_poll(time.monotonic(), self._graph_ready())
+        if snap is not None:
+            if not was_started:
+                self.get_logger().info('graph ready: published the state at t0; stepping one '
+                                       'period per wheels/voltage_cmd')
+            self._publish(snap)
+        if self.rt.state_text() != self._state_text:
+            self._publish_diagnostics()
+
+    def _on_realtime_tick(self):
+        snap = self.rt.realtime_tick(time.monotonic())
+        if snap is not None:
+            self._publish(snap)
+        if self.rt.state_text() != self._state_text:
+            self._publish_diagnostics()
+
+    # ------------------------------------------------------------------ outputs
+    def _publish(self, snap):
+        sens = self.rt.sensors
+        for stamp_ns, sample in snap.imu_raw:
+            self.pub_raw.publish(conv.imu_raw(stamp_ns, sample, sens.gyro_var, sens.accel_var))
+            if sample.mag_new:
+                self.pub_mag.publish(conv.magnetic_field(stamp_ns, sample, sens.mag_var))
+        self.pub_wheels.publish(conv.joint_state(snap.stamp_ns, snap.wheel_position_rad,
+                                                 snap.wheel_velocity_rad_s))
+        self.pub_truth.publish(conv.ground_truth(snap.stamp_ns, snap.q, snap.omega))
+        if self.pub_imu_data is not None and snap.imu_data is not None:
+            self.pub_imu_data.publish(conv.imu_data(snap.stamp_ns, snap.imu_data,
+                                                    sens.orientation_var,
+                                                    sens.imu_data_gyro_var, sens.accel_var))
+        if self.pub_clock is not None:
+            self.pub_clock.publish(conv.clock(snap.stamp_ns))
+        self._stamp_ns = snap.stamp_ns
+
+    def _publish_diagnostics(self):
+        level, text, values = self.rt.status(time.monotonic())
+        self._state_text = text
+        self.pub_diag.publish(conv.diagnostics(f'{self.get_name()}: simulated plant', level,
+                                               text, self.hardware_id, values,
+                                               conv.time_msg(self._stamp_ns)))
+
+
+def main(args=None):
+    """Entry point (console script ``plant``); returns the process exit code."""
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: B902 - e.g. an unreadable params file: one line, exit 2
+        print(f'[FATAL] [{NODE_NAME}]: cannot start: {exc}', file=sys.stderr)
+        return 2
+    try:
+        node = PlantNode()
+    except ConfigError as exc:
+        rclpy.logging.get_logger(NODE_NAME).fatal(f'refusing to start: {exc}')
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError:
+        # A signal (SIGINT or SIGTERM: rclpy.init handles both) can shut the context down
+        # while the executor takes a message; that is a normal shutdown.
+        if rclpy.ok():
+            raise
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
