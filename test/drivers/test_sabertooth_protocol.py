@@ -208,8 +208,8 @@ def test_every_crc_command_matches_reference_framing():
                     addr, 40, [int(v < 0), mag % 128, mag // 128, 77, ch])
             for t, bit in ((p.GET_BATTERY, 16), (p.GET_CURRENT, 32),
                            (p.GET_TEMPERATURE, 64)):
-                assert p.encode_get(addr, t, p.TYPE_MOTOR, ch) == ref_frame(addr, 41,
-                                                                           [bit, 77, ch])
+                assert p.encode_get(addr, t, p.TYPE_MOTOR, ch) == ref_frame(
+                    addr, 41, [bit, 77, ch])
         assert p.encode_keepalive(addr) == ref_frame(addr, 40, [16, 0, 0, 77, 42])
         assert p.encode_set_timeout(addr, 0.3) == ref_frame(addr, 40, [64, 300 % 128,
                                                                        300 // 128, 77, 42])

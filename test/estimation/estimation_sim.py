@@ -37,8 +37,9 @@ def simulate(rate_Hz=200.0, duration_s=100.0, seed=1, params=None, voltage_fn=No
     """
     model = GY80Model(params if params is not None else GY80Params(), seed=seed)
     n = int(round(duration_s * rate_Hz)) + 1
-    out = {k: np.zeros((n, d)) for k, d in (('q_true', 4), ('omega', 3), ('gyro', 3),
-                                             ('accel', 3), ('mag', 3), ('bias_true', 3))}
+    dims = (('q_true', 4), ('omega', 3), ('gyro', 3), ('accel', 3), ('mag', 3),
+            ('bias_true', 3))
+    out = {k: np.zeros((n, d)) for k, d in dims}
     out['t'] = np.arange(n) / rate_Hz
     for k, t in enumerate(out['t']):
         q, w = fig6_truth(t)

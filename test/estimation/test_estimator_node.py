@@ -49,7 +49,7 @@ def truth_rotation(t):
 
 
 def truth_rate(t):
-    psi, dpsi = math.sin(0.1257 * t), 0.1257 * math.cos(0.1257 * t)
+    dpsi = 0.1257 * math.cos(0.1257 * t)
     th, dth = math.cos(0.0785 * t), -0.0785 * math.sin(0.0785 * t)
     ph, dph = -math.sin(0.1047 * t), -0.1047 * math.cos(0.1047 * t)
     return np.array([dph - dpsi * math.sin(th),
