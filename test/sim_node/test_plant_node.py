@@ -1,0 +1,433 @@
+"""The plant node as a separate process over a real ROS graph (rclpy + Fast DDS).
+
+The node runs as ``python -m sim_plant.nodes.plant_node --ros-args --params-file
+config/sim_plant.yaml -p ...`` (inheriting the isolated ROS domain of test/conftest.py); a peer
+node in this process plays a tiny controller: it answers every new /clock stamp with one voltage
+command (lockstep), or streams commands on a wall timer (realtime), and records every topic.
+Every wait polls with a deadline (robust on a loaded 2-core machine).
+"""
+import math
+import pathlib
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from attitude_control import quaternion as Q
+from attitude_control.nodes import topics
+from sim_plant import ros_params
+from sim_plant.plant import Plant
+from sim_plant.sensors import DEG
+
+pytestmark = pytest.mark.ros
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+PARAMS = REPO / 'config' / 'sim_plant.yaml'
+STARTUP_S = 40.0            # rclpy import + bootstrap re-exec + discovery on a loaded machine
+PERIOD_NS = 10_000_000
+IDEAL = ('sensors.noise:=false', 'sensors.encoder_quantisation:=false')
+
+
+def wait_for(pred, timeout_s, period_s=0.01):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(period_s)
+    return bool(pred())
+
+
+def ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def lockstep_voltage(k):
+    """The peer's command for the state at t_k (beyond e_max at times: the plant clips)."""
+    return [45.0 * math.sin(0.3 * k), 20.0, -30.0 * math.cos(0.2 * k)]
+
+
+def flat_yaml():
+    def flatten(d, prefix=''):
+        out = {}
+        for k, v in d.items():
+            out.update(flatten(v, f'{prefix}{k}.') if isinstance(v, dict)
+                       else {f'{prefix}{k}': v})
+        return out
+    return flatten(yaml.safe_load(PARAMS.read_text())['sim_plant']['ros__parameters'])
+
+
+class PlantProcess:
+    """The plant node in a child process; output collected by a thread."""
+
+    def __init__(self, *params, params_file=PARAMS):
+        cmd = [sys.executable, '-m', 'sim_plant.nodes.plant_node', '--ros-args']
+        if params_file is not None:
+            cmd += ['--params-file', str(params_file)]
+        for prm in params:
+            cmd += ['-p', prm]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True)
+        self.out, self.err = [], []
+        self._threads = [threading.Thread(target=self._pump, args=(s, b), daemon=True)
+                         for s, b in ((self.proc.stdout, self.out),
+                                      (self.proc.stderr, self.err))]
+        for t in self._threads:
+            t.start()
+
+    @staticmethod
+    def _pump(stream, buf):
+        for line in stream:
+            buf.append(line)
+
+    @property
+    def output(self):
+        return ''.join(self.out) + ''.join(self.err)
+
+    def wait(self, timeout_s):
+        rc = self.proc.wait(timeout_s)
+        for t in self._threads:
+            t.join(2.0)
+        return rc
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(10)
+        return self.proc.returncode
+
+
+class Peer:
+    """In-process rclpy node: a tiny controller and a recorder of every plant topic."""
+
+    def __init__(self, respond=False):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import Imu, JointState, MagneticField
+        from std_msgs.msg import Bool, Float64MultiArray
+        self.rclpy, self.Bool, self.Float64MultiArray = rclpy, Bool, Float64MultiArray
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node('sim_plant_test_peer', context=self.ctx)
+        self.lock = threading.Lock()
+        self.msgs = {name: [] for name in ('truth', 'wheels', 'raw', 'mag', 'data', 'clock',
+                                           'diag')}
+        self.wall = {name: [] for name in self.msgs}
+        self.respond = respond
+        self.answered = set()
+        self.sent = []
+        n = self.node
+        n.create_subscription(Odometry, topics.GROUND_TRUTH, self._rec('truth'),
+                              topics.TELEMETRY_QOS)
+        n.create_subscription(JointState, topics.WHEELS_STATE, self._rec('wheels'),
+                              topics.SENSOR_QOS)
+        n.create_subscription(Imu, topics.IMU_RAW, self._rec('raw'), topics.SENSOR_QOS)
+        n.create_subscription(MagneticField, topics.IMU_MAG, self._rec('mag'),
+                              topics.SENSOR_QOS)
+        n.create_subscription(Imu, topics.IMU_DATA, self._rec('data'), topics.SENSOR_QOS)
+        n.create_subscription(Clock, '/clock', self._on_clock, QoSProfile(depth=100))
+        n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._rec('diag'),
+                              QoSProfile(depth=50))
+        self.pub_cmd = n.create_publisher(Float64MultiArray, topics.VOLTAGE_CMD,
+                                          topics.COMMAND_QOS)
+        self.pub_estop = n.create_publisher(Bool, topics.ESTOP, topics.ESTOP_QOS)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(n)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: B902 - context shut down at teardown
+            pass
+
+    def _rec(self, name):
+        def cb(msg):
+            with self.lock:
+                self.msgs[name].append(msg)
+                self.wall[name].append(time.monotonic())
+        return cb
+
+    def _on_clock(self, msg):
+        self._rec('clock')(msg)
+        if self.respond:
+            self.answer(ns(msg.clock))
+
+    def answer(self, stamp_ns):
+        """Send the command for the state at ``stamp_ns`` once (duplicates: t0 resends)."""
+        with self.lock:
+            if stamp_ns in self.answered:
+                return
+            self.answered.add(stamp_ns)
+            k = stamp_ns // PERIOD_NS
+            self.sent.append(k)
+        self.send(lockstep_voltage(k))
+
+    def send(self, volts):
+        msg = self.Float64MultiArray()
+        msg.data = [float(v) for v in volts]
+        self.pub_cmd.publish(msg)
+
+    def estop(self, active):
+        self.pub_estop.publish(self.Bool(data=bool(active)))
+
+    def get(self, name):
+        with self.lock:
+            return list(self.msgs[name])
+
+    def stamps(self, name):
+        return [ns(m.clock) if name == 'clock' else ns(m.header.stamp) for m in self.get(name)]
+
+    def diag_values(self):
+        """Values of the plant's latest /diagnostics status ({} if none yet)."""
+        for arr in reversed(self.get('diag')):
+            for st in arr.status:
+                if 'simulated plant' in st.name:
+                    out = {kv.key: kv.value for kv in st.values}
+                    out['_message'] = st.message
+                    return out
+        return {}
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.ctx)
+        self.thread.join(5.0)
+
+
+@pytest.fixture
+def peer():
+    p = Peer()
+    yield p
+    p.close()
+
+
+def run_plant(*params):
+    proc = PlantProcess(*params)
+    return proc
+
+
+def test_lockstep_steps_once_per_command_and_equals_the_in_process_plant(peer):
+    plant = run_plant(*IDEAL, 'duration_s:=0.5')
+    try:
+        # (1)+(3): the t0 state, re-published every 0.5 s while no command arrives
+        assert wait_for(lambda: peer.stamps('truth').count(0) >= 2, STARTUP_S), plant.output
+        assert set(peer.stamps('truth')) == {0} and set(peer.stamps('clock')) == {0}
+        peer.respond = True
+        peer.answer(0)
+        n = 50                                   # duration_s 0.5 at 100 Hz
+        assert wait_for(lambda: n * PERIOD_NS in peer.stamps('clock'), 60.0), plant.output
+        assert wait_for(lambda: peer.diag_values().get('finished') == 'true', 10.0)
+        time.sleep(0.7)                          # nothing more may come
+        truth = peer.get('truth')
+        stamps = [ns(m.header.stamp) for m in truth]
+        n0 = stamps.count(0)
+        assert stamps == [0] * n0 + [k * PERIOD_NS for k in range(1, n + 1)]
+        clock = peer.stamps('clock')
+        assert clock == [0] * clock.count(0) + [k * PERIOD_NS for k in range(1, n + 1)]
+        assert peer.sent == list(range(n + 1))   # the answer to t_50 is ignored
+        assert wait_for(lambda: peer.diag_values().get('ignored_finished') == '1', 10.0)
+        d = peer.diag_values()
+        assert d['steps'] == str(n), d
+        assert d['_message'] == 'finished' and d['mode'] == 'lockstep'
+        # (4) after the end: further commands are ignored, nothing is published
+        for _ in range(2):
+            peer.send([1.0, 1.0, 1.0])
+        assert wait_for(lambda: peer.diag_values().get('ignored_finished') == '3', 10.0)
+        assert len(peer.get('truth')) == len(truth)
+
+        # the same run in process: identical to the last bit (1e-12 asked)
+        cfg = ros_params.load({**flat_yaml(), 'sensors.noise': False,
+                               'sensors.encoder_quantisation': False})
+        ref = Plant(cfg.plant, cfg.initial_state.copy(), period_s=cfg.period_s,
+                    substeps=cfg.substeps, disturbance=cfg.disturbance)
+        by_stamp = {ns(m.header.stamp): m for m in truth}
+        wheels = {ns(m.header.stamp): m for m in peer.get('wheels')}
+        data = {ns(m.header.stamp): m for m in peer.get('data')}
+        worst = 0.0
+        for k in range(n + 1):
+            s = ref.state
+            m = by_stamp[k * PERIOD_NS]
+            o, w = m.pose.pose.orientation, m.twist.twist.angular
+            assert (m.header.frame_id, m.child_frame_id) == ('lab', 'base_link')
+            got = np.array([o.x, o.y, o.z, o.w, w.x, w.y, w.z])
+            want = np.array(list(Q.to_xyzw(s.q)) + list(s.omega))
+            worst = max(worst, float(np.max(np.abs(got - want))))
+            if k * PERIOD_NS in wheels:
+                js = wheels[k * PERIOD_NS]
+                assert list(js.name) == list(topics.WHEEL_NAMES)
+                assert list(js.velocity) == [float(x) for x in s.Omega]
+            if k * PERIOD_NS in data:
+                im = data[k * PERIOD_NS]
+                assert (im.orientation.x, im.orientation.y, im.orientation.z,
+                        im.orientation.w) == Q.to_xyzw(s.q)
+                assert (im.angular_velocity.x, im.angular_velocity.y,
+                        im.angular_velocity.z) == tuple(float(x) for x in s.omega)
+            if k < n:
+                ref.step(lockstep_voltage(k))
+        assert worst <= 1e-12, worst
+        assert len(wheels) > n // 2 and len(data) > n // 2    # best effort: most arrive
+    finally:
+        rc = plant.stop()
+    assert rc == 0, plant.output
+    assert 'Traceback' not in plant.output
+
+
+def test_noise_gives_quantised_sensors_and_rep145_fields(peer):
+    plant = run_plant('sensors.seed:=3')
+    try:
+        assert wait_for(lambda: 0 in peer.stamps('clock'), STARTUP_S), plant.output
+        peer.respond = True
+        peer.answer(0)
+        n = 40
+        assert wait_for(lambda: n * PERIOD_NS in peer.stamps('clock'), 60.0), plant.output
+        raw = peer.get('raw')
+        assert len(raw) > n // 2
+        lsb_gyro = 8.75e-3 * DEG                  # L3G4200D at +-250 dps
+        lsb_accel = 3.9e-3 * 9.80665              # ADXL345 full resolution
+        for m in raw:
+            assert m.header.frame_id == 'imu_link' and m.orientation_covariance[0] == -1.0
+            g = np.array([m.angular_velocity.x, m.angular_velocity.y,
+                          m.angular_velocity.z]) / lsb_gyro
+            a = np.array([m.linear_acceleration.x, m.linear_acceleration.y,
+                          m.linear_acceleration.z]) / lsb_accel
+            np.testing.assert_allclose(g, np.rint(g), atol=1e-9)
+            np.testing.assert_allclose(a, np.rint(a), atol=1e-9)
+            assert m.angular_velocity_covariance[0] > 0.0
+            assert m.angular_velocity_covariance[1] == 0.0
+            assert m.linear_acceleration_covariance[8] > 0.0
+        # at rest level-ish: about +g on z
+        assert 9.0 < raw[0].linear_acceleration.z < 10.5
+        count = 2.0 * math.pi / 4096
+        for js in peer.get('wheels'):
+            c = np.asarray(js.position) / count
+            np.testing.assert_allclose(c, np.rint(c), atol=1e-6)
+        mags = peer.get('mag')
+        assert 0 < len(mags) < len(raw)             # 75 Hz output data rate
+        at_rest = [m.magnetic_field for m in mags if ns(m.header.stamp) == 0]
+        if at_rest:                                 # 0 V at t0: the earth field alone
+            b = at_rest[0]
+            assert 4.0e-5 < math.sqrt(b.x ** 2 + b.y ** 2 + b.z ** 2) < 5.5e-5   # tesla
+        assert all(abs(m.magnetic_field.x) < 1e-3 for m in mags)
+        # imu/data: orientation of the truth, bias-corrected rate close to the truth
+        truth = {ns(m.header.stamp): m for m in peer.get('truth')}
+        for im in peer.get('data'):
+            t = truth.get(ns(im.header.stamp))
+            if t is None:
+                continue
+            assert im.orientation == t.pose.pose.orientation
+            assert abs(im.angular_velocity.x - t.twist.twist.angular.x) < 0.02
+    finally:
+        rc = plant.stop()
+    assert rc == 0, plant.output
+
+
+def test_realtime_holds_commands_zero_after_timeout_and_estop(peer):
+    plant = run_plant(*IDEAL, 'time_mode:=realtime', 'command_timeout_s:=0.1')
+    sending = threading.Event()
+    stop = threading.Event()
+
+    def stream():
+        while not stop.is_set():
+            if sending.is_set():
+                peer.send([20.0, 20.0, 20.0])
+            time.sleep(0.02)
+
+    thread = threading.Thread(target=stream, daemon=True)
+    try:
+        assert wait_for(lambda: len(peer.get('wheels')) > 10, STARTUP_S), plant.output
+
+        def speed():
+            w = peer.get('wheels')
+            return w[-1].velocity[0] if w else 0.0
+
+        def speed_change(duration_s):
+            a = speed()
+            time.sleep(duration_s)
+            return speed() - a
+
+        assert abs(speed()) < 1.0               # the disturbance alone moves them a little
+        thread.start()
+        sending.set()
+        time.sleep(1.0)
+        assert speed() > 10.0, plant.output
+        assert speed_change(0.3) > 3.0            # accelerating while commands are fresh
+        sending.clear()
+        time.sleep(0.3)                           # > command_timeout_s
+        assert speed_change(0.5) < -0.5           # 0 V: the motor damping slows the wheel
+        assert wait_for(lambda: peer.diag_values().get('_message') == 'command timeout: 0 V',
+                        5.0), peer.diag_values()
+        # e-stop: 0 V although commands keep coming, until it is cleared
+        sending.set()
+        time.sleep(0.3)
+        assert speed_change(0.3) > 3.0
+        peer.estop(True)
+        time.sleep(0.3)
+        assert speed_change(0.5) < -0.5
+        assert wait_for(lambda: peer.diag_values().get('estop') == 'true', 5.0)
+        peer.estop(False)
+        time.sleep(0.3)
+        assert speed_change(0.3) > 3.0
+        d = peer.diag_values()
+        assert d['mode'] == 'realtime' and float(d['achieved_rate_hz']) > 20.0, d
+        assert int(d['timeout_periods']) > 10
+        # stamps: integer multiples of the period, consecutive
+        st = peer.stamps('clock')
+        assert all(s % PERIOD_NS == 0 for s in st)
+        assert all(b - a == PERIOD_NS for a, b in zip(st, st[1:])), st[:20]
+    finally:
+        stop.set()
+        if thread.is_alive():
+            thread.join(2.0)
+        rc = plant.stop()
+    assert rc == 0, plant.output
+
+
+def write_params(tmp_path, name, **changes):
+    data = yaml.safe_load(PARAMS.read_text())
+    prm = data['sim_plant']['ros__parameters']
+    for key, value in changes.items():
+        node = prm
+        *path, last = key.split('__')
+        for part in path:
+            node = node[part]
+        node[last] = value
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_bad_parameters_refuse_to_start(tmp_path):
+    not_spd = [0.4, 0.0, 0.0, 0.0, -3.3, 0.0, 0.0, 0.0, 3.3]
+    cases = [
+        (write_params(tmp_path, 'not_spd', plant__J_kg_m2=not_spd),
+         'plant.J_kg_m2', 'positive definite'),
+        (write_params(tmp_path, 'wrong_type', control_rate_hz='fast'),
+         'control_rate_hz', 'must be a number'),
+        (write_params(tmp_path, 'bad_mode', time_mode='warp'), 'time_mode', 'warp'),
+        (write_params(tmp_path, 'imu_rate', sensors__imu_rate_hz=150.0),
+         'sensors.imu_rate_hz', 'integer multiple'),
+    ]
+    procs = [(PlantProcess(params_file=path), name, text) for path, name, text in cases]
+    for proc, name, text in procs:
+        try:
+            rc = proc.wait(STARTUP_S)
+        finally:
+            proc.stop()
+        err = ''.join(proc.err)
+        assert rc == 2, proc.output
+        assert f'ROS parameters: {name}: ' in err and text in err, err
+        assert 'Traceback' not in proc.output
