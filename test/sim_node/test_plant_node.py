@@ -431,3 +431,32 @@ def test_bad_parameters_refuse_to_start(tmp_path):
         assert rc == 2, proc.output
         assert f'ROS parameters: {name}: ' in err and text in err, err
         assert 'Traceback' not in proc.output
+
+
+def test_descriptors_ranges_read_only_and_runtime_timeout():
+    """In process: descriptors after validation, read-only physics, command_timeout_s live."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from sim_plant.nodes.plant_node import PlantNode
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = PlantNode(context=ctx, parameter_overrides=[
+            Parameter('sensors.noise', value=False), Parameter('plant.e_max_V', value=24)])
+        try:
+            assert node.cfg.plant.e_max == 24.0 and node.cfg.noise is False
+            d = node.describe_parameter('plant.e_max_V')
+            assert d.read_only and d.description and d.floating_point_range[0].to_value > 24
+            assert node.describe_parameter('substeps').integer_range[0].from_value == 1
+            assert node.describe_parameter('plant.J_kg_m2').additional_constraints
+            res = node.set_parameters([Parameter('plant.e_max_V', value=30.0)])[0]
+            assert not res.successful
+            res = node.set_parameters([Parameter('command_timeout_s', value=0.25)])[0]
+            assert res.successful and node.rt.command_timeout_s == 0.25
+            res = node.set_parameters([Parameter('command_timeout_s', value='long')])[0]
+            assert not res.successful and 'command_timeout_s' in res.reason
+            assert node.rt.command_timeout_s == 0.25
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

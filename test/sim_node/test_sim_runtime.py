@@ -396,3 +396,12 @@ def test_encoder_spikes_and_mag_only_new_readings():
         news.append(snap.imu_raw[0][1].mag_new)
     assert sum(e.spike_count for e in rt.sensors.encoders) > 20
     assert 40 <= sum(news) <= 60          # 75 Hz output data rate sampled at 100 Hz
+
+
+def test_realtime_reports_running_slow():
+    rt = SimRuntime(ideal(time_mode='realtime'))
+    for i in range(40):
+        rt.realtime_tick(0.05 * i)                     # 20 Hz instead of 100 Hz
+    level, _, values = rt.status(2.0)
+    assert level == 1 and values['slower_than_real_time'] is True
+    assert values['achieved_rate_hz'] == pytest.approx(20.0, rel=1e-6)

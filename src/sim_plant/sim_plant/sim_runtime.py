@@ -364,8 +364,14 @@ class SimRuntime:
         if self.cfg.time_mode == 'lockstep':
             values['t0_resends'] = self.resends
         else:
-            values['achieved_rate_hz'] = self.achieved_rate_hz()
+            rate = self.achieved_rate_hz()
+            values['achieved_rate_hz'] = rate
             values['target_rate_hz'] = self.cfg.control_rate_hz
+            w = self._tick_walls
+            slow = len(w) > 2 and w[-1] - w[0] >= 1.0 and rate < 0.8 * self.cfg.control_rate_hz
+            values['slower_than_real_time'] = slow
+            if slow:
+                level = max(level, WARN)
             values['timeout_periods'] = self.timeouts
         if self.cfg.duration_s:
             values['duration_s'] = self.cfg.duration_s
