@@ -196,7 +196,8 @@ class PlantNode(Node):
 
     def _on_lockstep_poll(self):
         was_started = self.rt.started
-        snap = self.rt.lockstep_poll(time.monotonic(), self._graph_ready())
+        ready = was_started or self._graph_ready()      # graph queries only until t0
+        snap = self.rt.lockstep_poll(time.monotonic(), ready)
         if snap is not None:
             if not was_started:
                 self.get_logger().info('graph ready: published the state at t0; stepping one '
