@@ -1,5 +1,8 @@
 # Controller node parameters: the paper's Fig. 6 conditions (section-6 plant model, adaptive
-# sliding with J_hat(0) = 10 J, both estimators), units in every name.
+# sliding with J_hat(0) = 10 J, both estimators), units in every name, tuned for real sensors
+# (config/scenarios/fig6_gy80.yaml): boundary layer 0.04 rad/s instead of the paper's 0.02 and
+# the decorrelated regressor, because the GY-80's rate noise otherwise saturates the drivers
+# and biases J_hat (docs/model.md, 'Sensor noise').
 # ros2 run attitude_control controller --ros-args --params-file config/controller.yaml
 attitude_controller:
   ros__parameters:
@@ -14,7 +17,7 @@ attitude_controller:
       lambda_per_s: 1.0
       K_N_m_s_per_rad: [4.0, 4.0, 4.0]
       P_N_m: [0.5, 0.5, 0.5]
-      phi_rad_s: 0.02
+      phi_rad_s: 0.04
       switching: sat
       equivalent_acceleration: exact
       J_hat0_kg_m2: [4.0, -0.016, 0.174, -0.016, 33.033, 0.088, 0.174, 0.088, 33.687]   # 10 J
@@ -30,6 +33,7 @@ attitude_controller:
       freeze_on_saturation: true
       min_diag_fraction: 0.01
       disturbance_estimation: true
+      decorrelated_regressor: true
       K_p_N_m: [8.0, 8.0, 8.0]
       K_d_N_m_s_per_rad: [8.0, 8.0, 8.0]
     trajectory:

@@ -22,6 +22,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/launch', rel('launch', '*.launch.py')),
         ('share/' + package_name + '/config', rel('config', '*.yaml')),
+        ('share/' + package_name + '/config/params', rel('config', 'params', '*.yaml')),
+        ('share/' + package_name + '/config/scenarios', rel('config', 'scenarios', '*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -37,6 +39,7 @@ setup(
         'console_scripts': [
             'testbed-scenario = testbed_bringup.scenario_cli:main',
             'testbed-main = testbed_bringup.main_job:main',
+            'testbed-launch = testbed_bringup.launcher:main',
         ],
     },
 )

@@ -165,3 +165,43 @@ def test_pd_with_exact_model(seed):
     eps = err.sigma * err.dq[1:]
     np.testing.assert_allclose(PLANT.J_b @ d_omega_dot, -gains.K_p * eps - gains.K_d *
                                err.d_omega, atol=1e-12)
+
+
+def test_decorrelated_regressor_uses_the_previous_period():
+    adapt = AdaptationParams(Gamma=np.ones(6), Gamma1=np.zeros(3) + 1e-12, s_gate=np.inf,
+                             freeze_on_saturation=False, min_diag_fraction=1e-9,
+                             decorrelated_regressor=True)
+    from attitude_control.laws.adaptation import Estimators
+    est = Estimators(J * 2, J_W, adapt, adapt_disturbance=False)
+    rng = np.random.default_rng(3)
+    Y1, Y2 = rng.normal(size=(3, 6)), rng.normal(size=(3, 6))
+    s1, s2 = rng.normal(size=3) * 1e-3, rng.normal(size=3) * 1e-3
+    assert not est.update(0.01, s1, Y1, np.zeros(3, bool))       # no previous regressor yet
+    a0 = est.a_hat.copy()
+    assert est.update(0.01, s2, Y2, np.zeros(3, bool))
+    np.testing.assert_allclose(est.a_hat - a0, 0.01 * (Y1.T @ s2), atol=1e-15)
+
+
+def test_same_sample_regressor_is_biased_by_rate_noise():
+    # Why the option exists: with white rate noise n, Y(omega + n) and s(omega + n) share n, so
+    # the mean of Y_k^T s_k is biased by ~lambda/2 var(n) J-diagonal terms; Y_{k-1}^T s_k is not.
+    rng = np.random.default_rng(0)
+    ref = REF.reference(30.0)
+    dq = Q.axis_angle([0.2, 0.5, -0.1], 1e-3)
+    q = Q.qmul(dq, ref.q_d)
+    omega0 = Q.attitude_matrix(dq) @ ref.omega_d - dq[1:]       # on the surface, s = 0
+    sigma = 3.7e-3                                               # GY-80 rate noise, rad/s
+    same, delayed, Y_prev = np.zeros(6), np.zeros(6), None
+    n_samples = 20000
+    for _ in range(n_samples):
+        w = omega0 + rng.normal(scale=sigma, size=3)
+        err = tracking_error(q, w, ref.q_d, ref.omega_d, ref.omega_dot_d, 1.0)
+        Y = regressor(w, err.omega_dot_eq)
+        same += Y.T @ err.s
+        if Y_prev is not None:
+            delayed += Y_prev.T @ err.s
+        Y_prev = Y
+    same, delayed = same / n_samples, delayed / n_samples
+    bias = 0.5 * sigma ** 2                      # -Y_r(-lambda/2 n) . n on the diagonal terms
+    np.testing.assert_allclose(same[[0, 3, 5]], bias, rtol=0.1)
+    assert np.all(np.abs(delayed[[0, 3, 5]]) < 0.1 * bias)

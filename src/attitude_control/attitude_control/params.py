@@ -76,7 +76,8 @@ def controller_config(sec, period_s, actuator_defaults=None, J_hat0_default=None
         Gamma1=sec.vector('Gamma1_per_s', default=20.0, positive=True),
         s_gate=sec.number('s_gate_rad_s', default=0.1, gt=0.0),
         freeze_on_saturation=sec.boolean('freeze_on_saturation', default=True),
-        min_diag_fraction=sec.number('min_diag_fraction', default=0.01, gt=0.0, lt=1.0))
+        min_diag_fraction=sec.number('min_diag_fraction', default=0.01, gt=0.0, lt=1.0),
+        decorrelated_regressor=sec.boolean('decorrelated_regressor', default=False))
     pd = PDGains(K_p=sec.vector('K_p_N_m', default=8.0, positive=True),
                  K_d=sec.vector('K_d_N_m_s_per_rad', default=8.0, positive=True), lam=lam)
     disturbance_estimation = sec.boolean('disturbance_estimation', default=True)

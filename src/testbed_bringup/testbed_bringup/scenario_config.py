@@ -128,6 +128,7 @@ class Scenario:
     trajectory: object
     controller: object
     disturbance_spec: list
+    trajectory_spec: dict
 
 
 def load_scenario(path):
@@ -149,7 +150,8 @@ def load_scenario(path):
     state0 = initial_state(top.section('initial_state', required=True))
     dist_items = top.raw('disturbance', default=[])
     dist = disturbance(dist_items, source)
-    traj = trajectory(top.section('trajectory', required=True))
+    traj_sec = top.section('trajectory', required=True)
+    traj = trajectory(traj_sec)
     csec = top.section('controller', required=True)
     scale = csec.number('inertia_guess_scale', default=1.0, gt=0.0)
     truth = ActuatorModel(J_w=np.asarray(plant.J_w), T_m=np.asarray(plant.T_m),
@@ -160,4 +162,5 @@ def load_scenario(path):
     top.finish()
     return Scenario(name=name, description=description, source=source, simulation=sim,
                     plant=plant, initial_state=state0, disturbance=dist, trajectory=traj,
-                    controller=ctrl, disturbance_spec=list(dist_items or []))
+                    controller=ctrl, disturbance_spec=list(dist_items or []),
+                    trajectory_spec=dict(traj_sec.data))

@@ -58,6 +58,12 @@ class AdaptationParams:
         s_gate: update only while max |s_i| <= s_gate, rad/s (inf disables the gate).
         freeze_on_saturation: no update while any voltage is clipped.
         min_diag_fraction: projection bound diag(J_hat_b) >= fraction x initial guess.
+        decorrelated_regressor: update with the previous period's regressor, Y_{k-1}^T s_k.
+            With noisy rates, Y_k (quadratic in omega, and omega_dot_eq holds
+            -lambda/2 eta d_omega) and s_k share the same noise sample, so E[Y_k^T s_k] has a
+            bias proportional to the noise variance that drifts J_hat (down to the projection
+            floor at Gamma = 3e5 with GY-80 noise). A one-period-old regressor is uncorrelated
+            with the new noise sample and differs from Y_k by O(dt).
     """
 
     Gamma: np.ndarray
@@ -65,6 +71,7 @@ class AdaptationParams:
     s_gate: float = 0.1
     freeze_on_saturation: bool = True
     min_diag_fraction: float = 0.01
+    decorrelated_regressor: bool = False
 
 
 class Estimators:
@@ -86,6 +93,7 @@ class Estimators:
 
     def reset(self):
         """Back to the initial guesses."""
+        self._Y_prev = None
         self.a_hat = self.a0.copy()
         self.tau_hat = self.tau0.copy()
         self.J_hat = params_to_inertia(self.a_hat)
@@ -99,9 +107,13 @@ class Estimators:
 
     def update(self, dt, s, Y, saturated):
         """One forward-Euler step of the update laws; returns True if it was applied."""
+        p = self.params
+        if p.decorrelated_regressor:
+            Y, self._Y_prev = self._Y_prev, Y
+            if Y is None:
+                return False
         if not self.gate_open(s, saturated):
             return False
-        p = self.params
         if self.adapt_inertia:
             a = self.a_hat + dt * p.Gamma * (Y.T @ s)
             for axis, i in enumerate((0, 3, 5)):   # projection of diag(J_hat_b)

@@ -24,6 +24,7 @@ import sys
 import time
 
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from sensor_msgs.msg import Imu, JointState
@@ -89,6 +90,8 @@ PARAMETERS = {
     'controller.min_diag_fraction': (0.01, 'projection floor of diag(J_hat_b) / initial guess',
                                      (1e-9, 0.999999)),
     'controller.disturbance_estimation': (True, 'adaptive_sliding: estimate tau_hat too', None),
+    'controller.decorrelated_regressor': (False, 'adapt with the previous period\'s regressor '
+                                          '(removes the noise-variance bias)', None),
     'controller.K_p_N_m': ([8.0] * 3, 'PD: proportional gains, N m', None),
     'controller.K_d_N_m_s_per_rad': ([8.0] * 3, 'PD: derivative gains, N m s/rad', None),
     'trajectory.type': ('section6', 'hold, section6, section7, eigen_axis_slew', None),
@@ -155,15 +158,23 @@ class ControllerNode(Node):
         self._warned = {}
         self.pub_cmd = self.create_publisher(Float64MultiArray, topics.VOLTAGE_CMD,
                                              topics.COMMAND_QOS)
+        self._cmd_msg = conv.voltage_command([0.0, 0.0, 0.0])
+        # Telemetry publishers without rclpy's default QoS-event handlers: each handler is one
+        # more entity the executor re-adds to its wait set on every callback (~10 us each).
         q = topics.TELEMETRY_QOS
-        self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, topics.REFERENCE, q)
-        self.pub_s = self.create_publisher(Vector3Stamped, topics.SLIDING, q)
-        self.pub_err = self.create_publisher(Vector3Stamped, topics.ATTITUDE_ERROR, q)
-        self.pub_J = self.create_publisher(Float64MultiArray, topics.INERTIA_ESTIMATE, q)
-        self.pub_tau = self.create_publisher(Vector3Stamped, topics.DISTURBANCE_ESTIMATE, q)
-        self.pub_volt = self.create_publisher(Vector3Stamped, topics.VOLTAGE_TELEMETRY, q)
-        self.pub_status = self.create_publisher(DiagnosticStatus, topics.CONTROLLER_STATUS, q)
-        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+
+        def pub(msg_type, topic, qos=q):
+            return self.create_publisher(
+                msg_type, topic, qos,
+                event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+        self.pub_ref = pub(MultiDOFJointTrajectory, topics.REFERENCE)
+        self.pub_s = pub(Vector3Stamped, topics.SLIDING)
+        self.pub_err = pub(Vector3Stamped, topics.ATTITUDE_ERROR)
+        self.pub_J = pub(Float64MultiArray, topics.INERTIA_ESTIMATE)
+        self.pub_tau = pub(Vector3Stamped, topics.DISTURBANCE_ESTIMATE)
+        self.pub_volt = pub(Vector3Stamped, topics.VOLTAGE_TELEMETRY)
+        self.pub_status = pub(DiagnosticStatus, topics.CONTROLLER_STATUS)
+        self.pub_diag = pub(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_subscription(Imu, topics.IMU_DATA, self.on_imu, topics.SENSOR_QOS)
         self.create_subscription(JointState, topics.WHEELS_STATE, self.on_wheels,
                                  topics.SENSOR_QOS)
@@ -171,12 +182,14 @@ class ControllerNode(Node):
         self.create_service(SetBool, topics.ARM_SERVICE, self.on_arm)
         self.create_service(Trigger, topics.RESET_ESTIMATES_SERVICE, self.on_reset)
         self.create_service(Trigger, topics.RESTART_TRAJECTORY_SERVICE, self.on_restart)
-        if self.sim:
-            self.create_timer(self.period, self.on_sim_timer)      # ROS (simulated) clock
+        if self.sim:     # staleness watchdog on the ROS (simulated) clock
+            self.create_timer(max(self.period, 0.5 * values['input_timeout_s']),
+                              self.on_sim_timer)
         else:
             self.create_timer(self.period, self.on_steady_timer, clock=self.steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
         self._last_state = None
+        self.status_decimation = max(1, int(round(values['control_rate_hz'] / 10.0)))  # 10 Hz
         self.get_logger().info(
             f'{self.cfg.type} law, {values["trajectory.type"]} trajectory, '
             f'{values["control_rate_hz"]:g} Hz on the {"simulated" if self.sim else "steady"} '
@@ -291,14 +304,16 @@ class ControllerNode(Node):
         if r.J_hat is not None:
             self.pub_J.publish(conv.inertia_estimate(r.J_hat))
             self.pub_tau.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, r.tau_hat))
-        self.pub_status.publish(self._status(r))
+        if self.runtime.ticks % self.status_decimation == 1 or r.state != self._last_state:
+            self.pub_status.publish(self._status(r))
         if r.state != self._last_state:
             self._last_state = r.state
             self.publish_diagnostics()
 
     def publish_command(self, e_a):
         self.last_cmd = list(e_a)
-        self.pub_cmd.publish(conv.voltage_command(e_a))
+        self._cmd_msg.data = self.last_cmd         # one message object, reused (hot path)
+        self.pub_cmd.publish(self._cmd_msg)
 
     # --- status -----------------------------------------------------------------------
     def _status(self, r=None):
