@@ -50,3 +50,4 @@ sim_plant:
       encoder_spike_probability: 0.0
       publish_imu_data: true                   # imu/data from the truth (no estimator)
       imu_data_orientation_noise_rad: 0.0
+      mag_wheel_coupling_scale: 0.0            # 1: the motors swamp the magnetometer at ~12 V

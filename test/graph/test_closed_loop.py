@@ -46,3 +46,18 @@ def test_fig6_with_gy80_noise_and_encoder_quantisation(axis):
     m = graph_metrics(True)
     assert m['finite']
     assert m['axes'][axis]['rms_after_transient_deg'] <= 0.1
+
+
+@pytest.mark.slow
+def test_closed_loop_with_the_estimator_in_it():
+    # simulated raw GY-80 -> MEKF estimator node -> controller node, Fig. 6 conditions:
+    # RMS <= 0.3 deg per axis for t >= 20 s, better than the paper's hardware adaptive-sliding
+    # result (0.42 / 0.33 / 0.31 deg).
+    res = run_graph(load_scenario(FIG6_GY80), noise=True, seed=2, record=False, progress=False,
+                    estimator=True)
+    m = res.metrics
+    assert m['finite'] and m['graph']['periods_lost'] == 0
+    paper_hardware = {'roll': 0.42, 'pitch': 0.33, 'yaw': 0.31}
+    for axis in AXES:
+        rms = m['axes'][axis]['rms_after_transient_deg']
+        assert rms <= 0.3 and rms < paper_hardware[axis], (axis, rms)

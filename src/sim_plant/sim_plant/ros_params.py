@@ -126,6 +126,11 @@ PARAMETERS = {
     'sensors.imu_data_orientation_noise_rad': P(0.0, 'double', 'Standard deviation of a random '
                                                 'rotation (body axes) added to the imu/data '
                                                 'orientation, rad', 0.0, 1.0),
+    'sensors.mag_wheel_coupling_scale': P(0.0, 'double', 'Scale of the magnetometer field of '
+                                          'the wheel motors (1: the illustrative coupling of '
+                                          'the sensor model, 12 V on a wheel adds half the '
+                                          'Earth field; 0: magnetometer clear of the motors)',
+                                          0.0, 100.0),
 }
 del P
 
@@ -154,6 +159,7 @@ class SimConfig:
     encoder_spike_probability: float
     publish_imu_data: bool
     imu_data_orientation_noise_rad: float
+    mag_wheel_coupling_scale: float = 0.0
 
     @property
     def period_s(self):
@@ -299,7 +305,8 @@ def load(values, source=SOURCE):
         encoder_quantisation=sn['encoder_quantisation'],
         encoder_spike_probability=sn['encoder_spike_probability'],
         publish_imu_data=sn['publish_imu_data'],
-        imu_data_orientation_noise_rad=sn['imu_data_orientation_noise_rad'])
+        imu_data_orientation_noise_rad=sn['imu_data_orientation_noise_rad'],
+        mag_wheel_coupling_scale=sn['mag_wheel_coupling_scale'])
 
 
 def check_command_timeout(value, source=SOURCE):

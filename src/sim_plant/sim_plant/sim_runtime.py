@@ -95,7 +95,11 @@ class Sensors:
 
     def __init__(self, cfg):
         self.cfg = cfg
-        self.gy80 = GY80Model(GY80Params(noise=cfg.noise), seed=cfg.seed)
+        gp = GY80Params(noise=cfg.noise)
+        gp.mag_wheel_coupling_T_per_V = tuple(
+            tuple(cfg.mag_wheel_coupling_scale * v for v in row)
+            for row in gp.mag_wheel_coupling_T_per_V)
+        self.gy80 = GY80Model(gp, seed=cfg.seed)
         self.encoders = [EncoderModel(cfg.encoder_counts_per_rev, seed=[cfg.seed, 1, i],
                                       spike_probability=cfg.encoder_spike_probability)
                          for i in range(3)]

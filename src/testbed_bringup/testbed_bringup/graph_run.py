@@ -13,6 +13,7 @@ import numpy as np
 
 from attitude_control import quaternion as Q
 from attitude_control.error_kinematics import euler_errors_321
+from .graph import config_dir
 from .graph_params import controller_params, plant_params, write_params_file
 from .metrics import MetricsAccumulator
 from .processes import NodeProcess
@@ -59,6 +60,7 @@ class Monitor:
         self.pending = {}
         self.seen = {}
         self.skipped = 0
+        self.wheels_lost = 0
         self.next_k = 0
         self.t_latest = -1.0
         self.J_hat = np.full(6, np.nan)
@@ -150,24 +152,30 @@ class Monitor:
             self.next_k += 1
             err = euler_errors_321(tick.q, tick.q_d)
             angle = Q.error_angle(Q.qmul(tick.q, Q.conj(tick.q_d)))
-            self.metrics.add(t, err, angle, tick.e_a, tick.Omega)
+            Omega = tick.Omega if tick.Omega is not None else np.full(3, np.nan)
+            self.metrics.add(t, err, angle, tick.e_a, Omega)
+            if tick.Omega is None:
+                self.wheels_lost += 1
             if self.rec is not None:
                 self.rec.add(t=t, q=tick.q, q_d=tick.q_d, euler_err=err, omega=tick.omega,
-                             Omega=tick.Omega, e_a=tick.e_a,
+                             Omega=Omega, e_a=tick.e_a,
                              s=tick.s if tick.s is not None else np.full(3, np.nan),
                              J_hat=self.J_hat, tau_hat=self.tau_hat, tau_d=np.full(3, np.nan),
                              error_angle=angle)
 
 
-_REQUIRED = ('q', 'q_d', 'e_a', 'Omega')
+_REQUIRED = ('q', 'q_d', 'e_a')    # wheels/state is best effort: a lost one leaves Omega NaN
 
 
 def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress=True,
-              stall_timeout_s=60.0, controller_overrides=None, plant_overrides=None):
+              stall_timeout_s=60.0, controller_overrides=None, plant_overrides=None,
+              estimator=False, imu_rate_hz=200.0):
     """Run ``scenario`` on the graph (lockstep); returns a :class:`~.runner.RunResult`.
 
     ``noise`` turns on the GY-80 model (noise, bias, quantisation) and encoder quantisation in
-    the plant node. Node logs go to ``workdir`` (a temporary folder by default).
+    the plant node. ``estimator`` runs the attitude estimator on the plant's raw IMU topics
+    (sampled at ``imu_rate_hz``) instead of the plant's truth-based imu/data. Node logs go to
+    ``workdir`` (a temporary folder by default).
     """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -176,6 +184,11 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     cparams = controller_params(scenario)
     cparams.update(controller_overrides or {})
     pparams = plant_params(scenario, noise=noise, seed=seed)
+    if estimator:
+        pparams['sensors.publish_imu_data'] = False
+        pparams['sensors.imu_rate_hz'] = float(imu_rate_hz)
+        m = int(round(imu_rate_hz / scenario.simulation.control_rate_hz))   # samples/period
+        pparams['substeps'] = m * math.ceil(scenario.simulation.substeps / m)
     pparams.update(plant_overrides or {})
     cfile = write_params_file(os.path.join(workdir, 'controller.yaml'), 'attitude_controller',
                               cparams)
@@ -192,6 +205,11 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     try:
         procs.append(NodeProcess('sim_plant', 'plant', [pfile],
                                  log_path=os.path.join(workdir, 'plant.log')))
+        if estimator:
+            procs.append(NodeProcess('attitude_control', 'estimator',
+                                     [os.path.join(config_dir(), 'estimator.yaml')],
+                                     params={'use_sim_time': 'true'},
+                                     log_path=os.path.join(workdir, 'estimator.log')))
         procs.append(NodeProcess('attitude_control', 'controller', [cfile],
                                  params={'use_sim_time': 'true'},
                                  log_path=os.path.join(workdir, 'controller.log')))
@@ -225,5 +243,7 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
                        monitor.metrics.n)
     result.metrics['graph'] = {'exit_codes': codes, 'periods_joined': monitor.metrics.n,
                                'periods_lost': monitor.skipped,
-                               'noise': bool(noise), 'workdir': workdir}
+                               'wheel_states_lost': monitor.wheels_lost,
+                               'noise': bool(noise), 'estimator': bool(estimator),
+                               'workdir': workdir}
     return result

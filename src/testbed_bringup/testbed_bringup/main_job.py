@@ -22,15 +22,18 @@ from .scenario_cli import result_record
 from .scenario_config import load_scenario
 
 
-
 def main(argv=None):
     """Entry point."""
     ap = argparse.ArgumentParser(prog='testbed-main', description=__doc__.split('\n')[0])
-    ap.add_argument('--scenario', default=os.path.join(config_dir(), 'scenarios', 'fig6_gy80.yaml'),
+    ap.add_argument('--scenario',
+                    default=os.path.join(config_dir(), 'scenarios', 'fig6_gy80.yaml'),
                     help='scenario file (default: config/scenarios/fig6_gy80.yaml)')
     ap.add_argument('--ideal-sensors', action='store_true',
                     help='perfect measurements instead of the GY-80 and encoder models')
     ap.add_argument('--seed', type=int, default=1, help='seed of the sensor noise')
+    ap.add_argument('--estimator', action='store_true',
+                    help='estimate the attitude from the raw GY-80 topics (MEKF node) instead '
+                         'of taking imu/data from the simulator')
     ap.add_argument('--out', default='out/main', help='output folder')
     ap.add_argument('--no-plots', action='store_true')
     args = ap.parse_args(argv)
@@ -42,11 +45,12 @@ def main(argv=None):
     os.makedirs(args.out, exist_ok=True)
     noise = not args.ideal_sensors
     print(f'[graph] {sc.name}: {sc.description}; plant and controller nodes over DDS, '
-          f'lockstep, {"GY-80 and encoder models" if noise else "ideal sensors"}',
+          f'lockstep, {"GY-80 and encoder models" if noise else "ideal sensors"}'
+          f'{", MEKF estimator node" if args.estimator else ""}',
           file=sys.stderr, flush=True)
     try:
         res = run_graph(sc, workdir=os.path.join(args.out, 'logs'), noise=noise,
-                        seed=args.seed, record=not args.no_plots)
+                        seed=args.seed, record=not args.no_plots, estimator=args.estimator)
     except (GraphError, ConfigError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 1

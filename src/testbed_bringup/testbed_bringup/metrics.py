@@ -41,11 +41,11 @@ class MetricsAccumulator:
 
     def add(self, t, euler_err_rad, error_angle_rad, e_a, Omega):
         """Record one period: time (s), Euler errors (rad), error angle (rad), voltages (V) and
-        wheel speeds (rad/s)."""
+        wheel speeds (rad/s; NaN where not measured). Non-finite errors or voltages mark the run
+        as not finite (diverged)."""
         err_deg = np.abs(euler_err_rad) * (180.0 / math.pi)
         e0, e1, e2 = e_a.tolist()
-        if not math.isfinite(float(err_deg[0] + err_deg[1] + err_deg[2]) + e0 + e1 + e2
-                             + float(Omega[0] + Omega[1] + Omega[2])):
+        if not math.isfinite(float(err_deg[0] + err_deg[1] + err_deg[2]) + e0 + e1 + e2):
             self.finite = False
         if self.n:
             self.period = t - self.t_last
@@ -65,7 +65,7 @@ class MetricsAccumulator:
         e_abs = np.abs(e_a)
         np.maximum(self.peak_v, e_abs, out=self.peak_v)
         self.n_sat += e_abs >= self.e_max * (1.0 - 1e-9)
-        np.maximum(self.peak_W, np.abs(Omega), out=self.peak_W)
+        np.fmax(self.peak_W, np.abs(Omega), out=self.peak_W)    # a NaN (lost sample) is skipped
 
     def _settle(self, last_above):
         if last_above == -math.inf:

@@ -39,7 +39,7 @@ from attitude_control.input_checks import (check_attitude, check_stamp, check_wh
 from attitude_control.laws import make_controller
 from attitude_control.params import controller_config, trajectory
 from attitude_control.runtime import ControllerRuntime, finite_or_zero, RuntimeConfig
-from attitude_control.validation import Section
+from attitude_control.validation import ConfigError, Section
 from . import conversions as conv
 from . import topics
 from .runner import run_node
@@ -62,6 +62,8 @@ PARAMETERS = {
     'quaternion_norm_tolerance': (1e-3, 'accepted | |q| - 1 | of imu/data orientation',
                                   (1e-9, 0.5)),
     'imu_frame_ids': (['imu_link', 'base_link'], 'accepted frame_id values of imu/data', None),
+    'telemetry_decimation': (1, 'publish the reference and the telemetry every N-th period '
+                             '(wheels/voltage_cmd goes out every period)', None),
     'controller.type': ('adaptive_sliding', 'law: smc, smc_disturbance, adaptive_sliding, pd',
                         None),
     'controller.lambda_per_s': (1.0, 'sliding-surface slope lambda (q_A = [-lambda,0,0,0]), 1/s',
@@ -90,8 +92,8 @@ PARAMETERS = {
     'controller.min_diag_fraction': (0.01, 'projection floor of diag(J_hat_b) / initial guess',
                                      (1e-9, 0.999999)),
     'controller.disturbance_estimation': (True, 'adaptive_sliding: estimate tau_hat too', None),
-    'controller.decorrelated_regressor': (False, 'adapt with the previous period\'s regressor '
-                                          '(removes the noise-variance bias)', None),
+    'controller.decorrelated_regressor': (False, 'adapt with the regressor of the previous '
+                                          'period (removes the noise-variance bias)', None),
     'controller.K_p_N_m': ([8.0] * 3, 'PD: proportional gains, N m', None),
     'controller.K_d_N_m_s_per_rad': ([8.0] * 3, 'PD: derivative gains, N m s/rad', None),
     'trajectory.type': ('section6', 'hold, section6, section7, eigen_axis_slew', None),
@@ -190,6 +192,10 @@ class ControllerNode(Node):
         self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
         self._last_state = None
         self.status_decimation = max(1, int(round(values['control_rate_hz'] / 10.0)))  # 10 Hz
+        self.telemetry_decimation = values['telemetry_decimation']
+        if self.telemetry_decimation < 1:
+            raise ConfigError(f'ROS parameters: telemetry_decimation: must be >= 1, got '
+                              f'{self.telemetry_decimation}')
         self.get_logger().info(
             f'{self.cfg.type} law, {values["trajectory.type"]} trajectory, '
             f'{values["control_rate_hz"]:g} Hz on the {"simulated" if self.sim else "steady"} '
@@ -296,14 +302,15 @@ class ControllerNode(Node):
         r = self.runtime.step(t)
         stamp = conv.time_from_s(t) if self.sim else self.get_clock().now().to_msg()
         self.publish_command(finite_or_zero(r.e_a))
-        t_traj = t - (self.runtime.t_traj0 or t)
-        self.pub_ref.publish(conv.reference(stamp, t_traj, r.reference))
-        self.pub_volt.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, r.e_a))
-        self.pub_s.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, r.s))
-        self.pub_err.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, r.euler_error))
-        if r.J_hat is not None:
-            self.pub_J.publish(conv.inertia_estimate(r.J_hat))
-            self.pub_tau.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, r.tau_hat))
+        if self.runtime.ticks % self.telemetry_decimation == 1 % self.telemetry_decimation:
+            t_traj = t - (self.runtime.t_traj0 or t)
+            self.pub_ref.publish(conv.reference(stamp, t_traj, r.reference))
+            self.pub_volt.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, r.e_a))
+            self.pub_s.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, r.s))
+            self.pub_err.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, r.euler_error))
+            if r.J_hat is not None:
+                self.pub_J.publish(conv.inertia_estimate(r.J_hat))
+                self.pub_tau.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, r.tau_hat))
         if self.runtime.ticks % self.status_decimation == 1 or r.state != self._last_state:
             self.pub_status.publish(self._status(r))
         if r.state != self._last_state:

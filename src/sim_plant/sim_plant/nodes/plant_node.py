@@ -215,18 +215,25 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ outputs
     def _publish(self, snap):
+        """Publish one instant. What the controller waits for goes first (the critical path of a
+        lockstep period): wheels/state and imu/data, or the raw IMU samples when an estimator
+        makes imu/data; ground truth and /clock last."""
         sens = self.rt.sensors
+        wheels = conv.joint_state(snap.stamp_ns, snap.wheel_position_rad,
+                                  snap.wheel_velocity_rad_s)
+        if self.pub_imu_data is not None and snap.imu_data is not None:
+            self.pub_wheels.publish(wheels)
+            self.pub_imu_data.publish(conv.imu_data(snap.stamp_ns, snap.imu_data,
+                                                    sens.orientation_var,
+                                                    sens.imu_data_gyro_var, sens.accel_var))
+            wheels = None
         for stamp_ns, sample in snap.imu_raw:
             self.pub_raw.publish(conv.imu_raw(stamp_ns, sample, sens.gyro_var, sens.accel_var))
             if sample.mag_new:
                 self.pub_mag.publish(conv.magnetic_field(stamp_ns, sample, sens.mag_var))
-        self.pub_wheels.publish(conv.joint_state(snap.stamp_ns, snap.wheel_position_rad,
-                                                 snap.wheel_velocity_rad_s))
+        if wheels is not None:
+            self.pub_wheels.publish(wheels)
         self.pub_truth.publish(conv.ground_truth(snap.stamp_ns, snap.q, snap.omega))
-        if self.pub_imu_data is not None and snap.imu_data is not None:
-            self.pub_imu_data.publish(conv.imu_data(snap.stamp_ns, snap.imu_data,
-                                                    sens.orientation_var,
-                                                    sens.imu_data_gyro_var, sens.accel_var))
         if self.pub_clock is not None:
             self.pub_clock.publish(conv.clock(snap.stamp_ns))
         self._stamp_ns = snap.stamp_ns

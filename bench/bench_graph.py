@@ -1,0 +1,225 @@
+"""Benchmarks of the ROS graph (issue 3): controller latency, controller rate, lockstep speed.
+
+1. Latency: imu/data published -> the resulting wheels/voltage_cmd received, p50 / p99, through
+   the controller node (simulated-time mode: it computes as soon as imu/data and wheels/state of
+   a new instant are in) and, side by side in the same run, through a minimal echo node that
+   republishes a Float64MultiArray as soon as imu/data arrives. Target: the controller adds at
+   most 0.3 ms at p99 over the echo.
+2. Rate: the controller on its steady-clock timer at 400 Hz; command period jitter p50 / p99 at
+   a subscriber, and the controller process's CPU use. Target: jitter p99 < 10 % of 2.5 ms.
+3. Lockstep: the Fig. 6 scenario, 100 s at 100 Hz, plant and controller over DDS; beside it the
+   same scenario in process. Target: 10x real time.
+All nodes run as separate processes in a private ROS domain.
+"""
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.normpath(os.path.join(HERE, '..'))
+os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+ECHO = r"""
+import rclpy
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64MultiArray
+from attitude_control.nodes import topics
+rclpy.init()
+n = rclpy.create_node('echo')
+pub = n.create_publisher(Float64MultiArray, topics.VOLTAGE_CMD, topics.COMMAND_QOS)
+msg = Float64MultiArray(data=[0.0, 0.0, 0.0])
+n.create_subscription(Imu, topics.IMU_DATA, lambda m: pub.publish(msg), topics.SENSOR_QOS)
+try:
+    rclpy.spin(n)
+except BaseException:
+    pass
+"""
+
+
+def pct(values, p):
+    v = sorted(values)
+    return v[min(len(v) - 1, int(p / 100.0 * len(v)))]
+
+
+class Bench:
+    """The benchmark's own rclpy node (publishes inputs, receives commands)."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import Imu, JointState
+        from std_msgs.msg import Float64MultiArray
+        from attitude_control.nodes import topics
+        rclpy.init()
+        self.topics = topics
+        self.node = rclpy.create_node('bench_graph')
+        self.ex = SingleThreadedExecutor()
+        self.ex.add_node(self.node)
+        self.Imu, self.JointState, self.Clock = Imu, JointState, Clock
+        self.imu_pub = self.node.create_publisher(Imu, topics.IMU_DATA, topics.SENSOR_QOS)
+        self.wheel_pub = self.node.create_publisher(JointState, topics.WHEELS_STATE,
+                                                    topics.SENSOR_QOS)
+        self.clock_pub = self.node.create_publisher(Clock, '/clock', 10)
+        self.arrivals = []
+        self.node.create_subscription(Float64MultiArray, topics.VOLTAGE_CMD,
+                                      lambda m: self.arrivals.append(time.perf_counter()),
+                                      topics.COMMAND_QOS)
+
+    def spin_for(self, seconds):
+        end = time.perf_counter() + seconds
+        while time.perf_counter() < end:
+            self.ex.spin_once(timeout_sec=0.001)
+
+    def wait_matched(self, timeout=20.0):
+        end = time.perf_counter() + timeout
+        while time.perf_counter() < end:
+            if self.imu_pub.get_subscription_count() and self.node.count_publishers(
+                    self.topics.VOLTAGE_CMD):
+                self.spin_for(0.5)
+                return
+            self.spin_for(0.05)
+        raise RuntimeError('the node under test did not appear on the graph')
+
+    def inputs(self, t_s):
+        from attitude_control import quaternion as Q
+        from attitude_control.nodes.conversions import time_from_s
+        stamp = time_from_s(t_s)
+        imu = self.Imu()
+        imu.header.stamp = stamp
+        imu.header.frame_id = 'imu_link'
+        x, y, z, w = Q.to_xyzw(Q.from_euler_321(0.02, -0.01, 0.01))
+        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = x, y, z, w
+        js = self.JointState()
+        js.header.stamp = stamp
+        js.name = list(self.topics.WHEEL_NAMES)
+        js.position = [0.0] * 3
+        js.velocity = [5.0] * 3
+        clock = self.Clock()
+        clock.clock = stamp
+        return imu, js, clock
+
+    def latency(self, n, with_wheels):
+        """n round trips: (wheels,) imu published -> first command received."""
+        out = []
+        for k in range(1, n + 1):
+            imu, js, clock = self.inputs(1.0 + 0.01 * k)
+            self.clock_pub.publish(clock)
+            if with_wheels:
+                self.wheel_pub.publish(js)
+            before = len(self.arrivals)
+            t0 = time.perf_counter()
+            self.imu_pub.publish(imu)
+            while len(self.arrivals) == before and time.perf_counter() - t0 < 0.5:
+                self.ex.spin_once(timeout_sec=0.0005)
+            if len(self.arrivals) > before:
+                out.append(self.arrivals[before] - t0)
+            self.spin_for(0.002)
+        return out
+
+
+def node_proc(module, *args):
+    return subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def cpu_seconds(pid):
+    with open(f'/proc/{pid}/stat') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def stop(p):
+    p.send_signal(2)
+    try:
+        p.wait(10)
+    except subprocess.TimeoutExpired:
+        p.kill()
+
+
+def main():
+    params = os.path.join(REPO, 'config', 'controller.yaml')
+    b = Bench()
+    print('1. latency imu/data -> wheels/voltage_cmd (ms), 1000 round trips each, interleaved')
+    res = {'echo': [], 'controller': []}
+    for _ in range(2):
+        echo = subprocess.Popen([sys.executable, '-c', ECHO], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        b.wait_matched()
+        res['echo'] += b.latency(500, with_wheels=False)
+        stop(echo)
+        ctl = node_proc('attitude_control.nodes.controller_node', '--params-file', params,
+                        '-p', 'use_sim_time:=true', '-p', 'auto_arm:=true',
+                        '-p', 'trajectory.type:=hold')
+        b.wait_matched()
+        b.arrivals.clear()
+        res['controller'] += b.latency(500, with_wheels=True)
+        stop(ctl)
+        b.spin_for(0.5)
+    for name in ('echo', 'controller'):
+        v = [1e3 * x for x in res[name]]
+        print(f'   {name:10s} n={len(v):4d}  p50 {statistics.median(v):6.3f}  '
+              f'p99 {pct(v, 99):6.3f}')
+    added = 1e3 * (pct(res['controller'], 99) - pct(res['echo'], 99))
+    print(f'   controller adds {added:.3f} ms at p99 '
+          f'({1e3 * (statistics.median(res["controller"]) - statistics.median(res["echo"])):.3f}'
+          f' ms at p50); target <= 0.3 ms at p99')
+
+    print('2. controller on its steady-clock timer at 400 Hz for 10 s (inputs at 400 Hz, '
+          'telemetry every 4th period = 100 Hz)')
+    ctl = node_proc('attitude_control.nodes.controller_node', '--params-file', params,
+                    '-p', 'control_rate_hz:=400.0', '-p', 'auto_arm:=true',
+                    '-p', 'trajectory.type:=hold', '-p', 'telemetry_decimation:=4')
+    b.wait_matched()
+    b.arrivals.clear()
+    c0, w0 = cpu_seconds(ctl.pid), time.perf_counter()
+    t_next = time.perf_counter()
+    k = 0
+    while time.perf_counter() - w0 < 10.0:
+        now = time.perf_counter()
+        if now >= t_next:
+            imu, js, _ = b.inputs(0.0)
+            now_msg = b.node.get_clock().now().to_msg()
+            imu.header.stamp = js.header.stamp = now_msg
+            b.wheel_pub.publish(js)
+            b.imu_pub.publish(imu)
+            k += 1
+            t_next += 0.0025
+        b.ex.spin_once(timeout_sec=0.0002)
+    wall = time.perf_counter() - w0
+    cpu = cpu_seconds(ctl.pid) - c0
+    stop(ctl)
+    arr = b.arrivals[len(b.arrivals) // 20:]          # drop the start-up
+    periods = [1e3 * (y - x) for x, y in zip(arr, arr[1:])]
+    jitter = [abs(p - 2.5) for p in periods]
+    print(f'   {len(arr) / (arr[-1] - arr[0]):.1f} commands/s, period p50 '
+          f'{statistics.median(periods):.3f} ms, |period - 2.5 ms| p50 {pct(jitter, 50):.3f} ms '
+          f'p99 {pct(jitter, 99):.3f} ms ({100 * pct(jitter, 99) / 2.5:.1f} % of the period; '
+          f'target < 10 %)')
+    print(f'   controller CPU {100 * cpu / wall:.1f} % of one core ({k} input pairs sent)')
+    b.node.destroy_node()
+
+    print('3. lockstep Fig. 6, 100 s at 100 Hz')
+    sys.path.insert(0, os.path.join(REPO, 'src', 'testbed_bringup'))
+    from testbed_bringup.graph_run import run_graph
+    from testbed_bringup.runner import run_scenario
+    from testbed_bringup.scenario_config import load_scenario
+    fig6 = os.path.join(REPO, 'config', 'scenarios', 'fig6.yaml')
+    t0 = time.perf_counter()
+    run_scenario(load_scenario(fig6), record=False)
+    t_in = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        res = run_graph(load_scenario(fig6), workdir=tmp, record=False, progress=False)
+        t_graph = time.perf_counter() - t0
+    print(f'   over DDS:   {t_graph:6.2f} s wall (incl. node start-up), {100 / t_graph:5.1f}x '
+          f'real time, {res.steps / t_graph:6.0f} periods/s')
+    print(f'   in process: {t_in:6.2f} s wall, {100 / t_in:5.1f}x real time; target over DDS: 10x')
+
+
+if __name__ == '__main__':
+    main()
