@@ -254,7 +254,7 @@ def test_sigkill_stops_wheels_within_emulated_timeout(peer, link):
         stops = [e for e in emu.events() if e[4] == 'timeout']
         assert len(stops) == 4
         for t, _a, _c, _v, _src in stops:                  # emulator's own clock
-            assert 0.2 <= t - last_rx <= 0.2 + 0.02
+            assert 0.2 - 1e-9 <= t - last_rx <= 0.2 + 0.02     # float sums of the clock
     finally:
         peer.command = None
         drv.kill()
