@@ -40,6 +40,7 @@ setup(
             'testbed-scenario = testbed_bringup.scenario_cli:main',
             'testbed-main = testbed_bringup.main_job:main',
             'testbed-launch = testbed_bringup.launcher:main',
+            'emulated_hardware = testbed_bringup.nodes.emulated_hardware:main',
         ],
     },
 )

@@ -69,5 +69,32 @@ def graph_nodes(plant='sim', estimator=False, time_mode='realtime', config=None)
                          [f('sensor_link.yaml')]),
                 NodeSpec('attitude_control', 'estimator', 'estimator', [f('estimator.yaml')]),
                 controller]
-    raise ValueError('plant:=emulated needs the serial-level emulator bridge, which is not '
-                     'part of this release yet; use plant:=sim or plant:=hardware')
+    # emulated: the hardware drivers on the ptys of the emulated_hardware bridge
+    ports = emulated_ports()
+    emulated = f('emulated_hardware.yaml')
+    controller.params_files.append(emulated)
+    return [NodeSpec('testbed_bringup', 'emulated_hardware', 'emulated_hardware', [emulated],
+                     {'sabertooth_port': ports['sabertooth'], 'sensors_port': ports['sensors'],
+                      'driver_params_files': [f('sabertooth.yaml'), f('sensor_link.yaml'),
+                                              emulated]}),
+            NodeSpec('testbed_drivers', 'sabertooth_driver', 'sabertooth_driver',
+                     [f('sabertooth.yaml'), emulated], {'port': ports['sabertooth']}),
+            NodeSpec('testbed_drivers', 'sensor_link_driver', 'sensor_link_driver',
+                     [f('sensor_link.yaml'), emulated], {'port': ports['sensors']}),
+            NodeSpec('attitude_control', 'estimator', 'estimator', [f('estimator.yaml')]),
+            controller]
+
+
+def emulated_ports(folder=None):
+    """Pty symlinks of ``plant:=emulated``: ``{'sabertooth': path, 'sensors': path}``.
+
+    One folder per launch (``<tmp>/testbed_<ROS_DOMAIN_ID>_<launcher pid>`` unless given), so two
+    emulated testbeds never share a port; the emulated_hardware node creates it and removes it
+    at exit.
+    """
+    if folder is None:
+        import tempfile
+        domain = os.environ.get('ROS_DOMAIN_ID', '0') or '0'
+        folder = os.path.join(tempfile.gettempdir(), f'testbed_{domain}_{os.getpid()}')
+    return {'sabertooth': os.path.join(folder, 'sabertooth'),
+            'sensors': os.path.join(folder, 'sensors')}

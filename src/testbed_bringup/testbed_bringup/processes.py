@@ -12,6 +12,7 @@ MODULES = {
     ('sim_plant', 'plant'): 'sim_plant.nodes.plant_node',
     ('testbed_drivers', 'sabertooth_driver'): 'testbed_drivers.nodes.sabertooth_driver',
     ('testbed_drivers', 'sensor_link_driver'): 'testbed_drivers.nodes.sensor_link_driver',
+    ('testbed_bringup', 'emulated_hardware'): 'testbed_bringup.nodes.emulated_hardware',
 }
 
 

@@ -1,0 +1,5 @@
+"""Puts this folder on sys.path for the shared ``hil_graph`` helpers."""
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
