@@ -41,6 +41,7 @@ sim_plant:
     lockstep:
       start_grace_s: 0.3
       resend_period_s: 0.5
+      wait_for_subscribers: ""                 # e.g. "attitude/ground_truth" for a recorder
     sensors:
       noise: true
       seed: 0

@@ -106,6 +106,9 @@ PARAMETERS = {
     'lockstep.resend_period_s': P(0.5, 'double', 'Lockstep: the t0 state is re-published at '
                                   'this wall period until the first command arrives, s',
                                   0.01, 60.0),
+    'lockstep.wait_for_subscribers': P('', 'string', 'Lockstep: comma-separated topics that '
+                                       'must also have a subscriber before t0 goes out (e.g. '
+                                       'a monitor or a recorder that must not miss it)'),
     # --- sensors
     'sensors.noise': P(True, 'bool', 'GY-80 errors on (bias, drift, noise); false: ideal '
                        'sensors (quantisation of the IMU registers remains)'),
@@ -160,6 +163,7 @@ class SimConfig:
     publish_imu_data: bool
     imu_data_orientation_noise_rad: float
     mag_wheel_coupling_scale: float = 0.0
+    wait_for_subscribers: tuple = ()
 
     @property
     def period_s(self):
@@ -278,7 +282,7 @@ def load(values, source=SOURCE):
     top.string('time_mode', choices=TIME_MODES)
     top.finish()
     lsec = Section(_sub(v, 'lockstep.'), source, 'lockstep')
-    lk = _checked_scalars(lsec, ['start_grace_s', 'resend_period_s'])
+    lk = _checked_scalars(lsec, ['start_grace_s', 'resend_period_s', 'wait_for_subscribers'])
     lsec.finish()
     ssec = Section(_sub(v, 'sensors.'), source, 'sensors')
     sn = _checked_scalars(ssec, [k[len('sensors.'):] for k in PARAMETERS
@@ -306,7 +310,9 @@ def load(values, source=SOURCE):
         encoder_spike_probability=sn['encoder_spike_probability'],
         publish_imu_data=sn['publish_imu_data'],
         imu_data_orientation_noise_rad=sn['imu_data_orientation_noise_rad'],
-        mag_wheel_coupling_scale=sn['mag_wheel_coupling_scale'])
+        mag_wheel_coupling_scale=sn['mag_wheel_coupling_scale'],
+        wait_for_subscribers=tuple(t.strip() for t in lk['wait_for_subscribers'].split(',')
+                                   if t.strip()))
 
 
 def check_command_timeout(value, source=SOURCE):

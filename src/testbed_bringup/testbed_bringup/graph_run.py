@@ -66,10 +66,10 @@ class Monitor:
         self.J_hat = np.full(6, np.nan)
         self.tau_hat = np.full(3, np.nan)
         node.create_subscription(Odometry, topics.GROUND_TRUTH, self.on_truth, deep_rel)
-        node.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE, self.on_ref,
-                                 deep_rel)
-        node.create_subscription(Vector3Stamped, topics.VOLTAGE_TELEMETRY, self.on_volt,
-                                 deep_rel)
+        self._sub_ref = node.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE,
+                                                 self.on_ref, deep_rel)
+        self._sub_volt = node.create_subscription(Vector3Stamped, topics.VOLTAGE_TELEMETRY,
+                                                  self.on_volt, deep_rel)
         node.create_subscription(JointState, topics.WHEELS_STATE, self.on_wheels, deep_be)
         if record:      # only the plots need these
             node.create_subscription(Vector3Stamped, topics.SLIDING, self.on_s, deep_rel)
@@ -77,6 +77,11 @@ class Monitor:
                                      deep_rel)
             node.create_subscription(Vector3Stamped, topics.DISTURBANCE_ESTIMATE, self.on_tau,
                                      deep_rel)
+
+    def controller_matched(self):
+        """The controller's reference and voltage publishers are matched to this monitor."""
+        return self._sub_ref.get_publisher_count() >= 1 and \
+            self._sub_volt.get_publisher_count() >= 1
 
     def _tick(self, stamp, field):
         k = int(round(self._stamp(stamp) / self.period))
@@ -169,21 +174,25 @@ _REQUIRED = ('q', 'q_d', 'e_a')    # wheels/state is best effort: a lost one lea
 
 def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress=True,
               stall_timeout_s=60.0, controller_overrides=None, plant_overrides=None,
-              estimator=False, imu_rate_hz=200.0):
+              estimator=False, imu_rate_hz=200.0, bag_path=None):
     """Run ``scenario`` on the graph (lockstep); returns a :class:`~.runner.RunResult`.
 
     ``noise`` turns on the GY-80 model (noise, bias, quantisation) and encoder quantisation in
     the plant node. ``estimator`` runs the attitude estimator on the plant's raw IMU topics
     (sampled at ``imu_rate_hz``) instead of the plant's truth-based imu/data. Node logs go to
-    ``workdir`` (a temporary folder by default).
+    ``workdir`` (a temporary folder by default). ``bag_path`` records the graph's topics into a
+    rosbag2 (MCAP) bag there (:mod:`.bag`).
     """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from attitude_control.nodes import topics
     workdir = workdir or tempfile.mkdtemp(prefix='testbed_graph_')
     os.makedirs(workdir, exist_ok=True)
     cparams = controller_params(scenario)
     cparams.update(controller_overrides or {})
     pparams = plant_params(scenario, noise=noise, seed=seed)
+    # the monitor (and a recorder) must not miss t0: the plant waits for their subscriptions
+    pparams['lockstep.wait_for_subscribers'] = topics.GROUND_TRUTH
     if estimator:
         pparams['sensors.publish_imu_data'] = False
         pparams['sensors.imu_rate_hz'] = float(imu_rate_hz)
@@ -199,12 +208,14 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     monitor = Monitor(node, scenario, record=record)
+    recorder = None
+    if bag_path is not None:
+        from .bag import BagRecorder
+        recorder = BagRecorder(node, bag_path)
     procs = []
     duration = scenario.simulation.duration_s
     t_wall0 = time.perf_counter()
     try:
-        procs.append(NodeProcess('sim_plant', 'plant', [pfile],
-                                 log_path=os.path.join(workdir, 'plant.log')))
         if estimator:
             procs.append(NodeProcess('attitude_control', 'estimator',
                                      [os.path.join(config_dir(), 'estimator.yaml')],
@@ -213,6 +224,19 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
         procs.append(NodeProcess('attitude_control', 'controller', [cfile],
                                  params={'use_sim_time': 'true'},
                                  log_path=os.path.join(workdir, 'controller.log')))
+        # the controller first: the monitor's readers of its topics must be matched before the
+        # plant publishes t0 (the plant itself waits for the monitor's ground-truth reader)
+        deadline = time.monotonic() + stall_timeout_s
+        while not monitor.controller_matched():
+            executor.spin_once(timeout_sec=0.05)
+            for p in procs:
+                if not p.alive():
+                    raise GraphError(f'the {p.name} node exited (code {p.proc.returncode}):\n'
+                                     f'{p.log_tail()}')
+            if time.monotonic() > deadline:
+                raise GraphError(f'the controller did not appear on the graph (logs in {workdir})')
+        procs.append(NodeProcess('sim_plant', 'plant', [pfile],
+                                 log_path=os.path.join(workdir, 'plant.log')))
         last_progress, last_t, last_change = 0.0, -1.0, time.monotonic()
         while monitor.next_k <= scenario.simulation.n_steps:
             executor.spin_once(timeout_sec=0.05)
@@ -235,6 +259,10 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
             executor.spin_once(timeout_sec=0.01)
     finally:
         codes = {p.name: p.stop() for p in procs}
+        if recorder is not None:
+            for _ in range(50):                   # what is still in flight
+                executor.spin_once(timeout_sec=0.01)
+            recorder.close()
         executor.remove_node(node)
         node.destroy_node()
     wall = time.perf_counter() - t_wall0

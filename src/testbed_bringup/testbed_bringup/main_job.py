@@ -36,6 +36,8 @@ def main(argv=None):
                          'of taking imu/data from the simulator')
     ap.add_argument('--out', default='out/main', help='output folder')
     ap.add_argument('--no-plots', action='store_true')
+    ap.add_argument('--bag', metavar='DIR', help='record the run into a rosbag2 (MCAP) bag; DIR '
+                    'must not exist (replay on the lab PC with ros2 bag play DIR)')
     args = ap.parse_args(argv)
     try:
         sc = load_scenario(args.scenario)
@@ -50,7 +52,8 @@ def main(argv=None):
           file=sys.stderr, flush=True)
     try:
         res = run_graph(sc, workdir=os.path.join(args.out, 'logs'), noise=noise,
-                        seed=args.seed, record=not args.no_plots, estimator=args.estimator)
+                        seed=args.seed, record=not args.no_plots, estimator=args.estimator,
+                        bag_path=args.bag)
     except (GraphError, ConfigError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 1
@@ -67,7 +70,8 @@ def main(argv=None):
     print(table([(f'{sc.name} (graph)', res.metrics)]))
     print(f'\n{res.steps} periods over DDS in {res.wall_s:.1f} s wall, '
           f'{sc.simulation.duration_s / res.wall_s:.1f}x real time')
-    print(f'JSON: {path}' + ('' if args.no_plots else f'\nplots: {rec["plot"]}'))
+    print(f'JSON: {path}' + ('' if args.no_plots else f'\nplots: {rec["plot"]}')
+          + (f'\nbag: {args.bag}' if args.bag else ''))
     return 0 if res.metrics['finite'] else 1
 
 

@@ -192,7 +192,18 @@ class PlantNode(Node):
                         or self.count_subscribers(self.pub_imu_data.topic_name
                                                   if self.pub_imu_data is not None
                                                   else topics.IMU_DATA) >= 1)
-        return sensors_read and self.count_publishers(self.sub_cmd.topic_name) >= 1
+        extra = all(self._has_subscriber(t) for t in self.cfg.wait_for_subscribers)
+        return sensors_read and extra and self.count_publishers(self.sub_cmd.topic_name) >= 1
+
+    def _has_subscriber(self, topic):
+        """A subscriber is matched on ``topic``: for the plant's own topics the DataWriter's
+        matched count (the graph cache can list a reader before the writer has matched it)."""
+        for pub in (self.pub_truth, self.pub_wheels, self.pub_raw, self.pub_mag, self.pub_clock,
+                    self.pub_imu_data):
+            if pub is not None and pub.topic_name.lstrip('/') == (
+                    self.resolve_topic_name(topic).lstrip('/')):
+                return pub.get_subscription_count() >= 1
+        return self.count_subscribers(topic) >= 1
 
     def _on_lockstep_poll(self):
         was_started = self.rt.started
