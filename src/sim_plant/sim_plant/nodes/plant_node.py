@@ -238,9 +238,14 @@ class PlantNode(Node):
                                                     sens.orientation_var,
                                                     sens.imu_data_gyro_var, sens.accel_var))
             wheels = None
+        # (the raw topics are only built when someone listens: ~0.1 ms per period otherwise)
+        raw_heard = self.pub_raw.get_subscription_count() > 0
+        mag_heard = self.pub_mag.get_subscription_count() > 0
         for stamp_ns, sample in snap.imu_raw:
-            self.pub_raw.publish(conv.imu_raw(stamp_ns, sample, sens.gyro_var, sens.accel_var))
-            if sample.mag_new:
+            if raw_heard:
+                self.pub_raw.publish(conv.imu_raw(stamp_ns, sample, sens.gyro_var,
+                                                  sens.accel_var))
+            if sample.mag_new and mag_heard:
                 self.pub_mag.publish(conv.magnetic_field(stamp_ns, sample, sens.mag_var))
         if wheels is not None:
             self.pub_wheels.publish(wheels)
