@@ -23,11 +23,10 @@ Run: ``estimator --ros-args --params-file config/estimator.yaml`` (or
 ``python -m attitude_control.nodes.estimator_node``).
 """
 import math
+import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -35,6 +34,7 @@ from sensor_msgs.msg import Imu, MagneticField
 
 from attitude_control import quaternion as qa
 from attitude_control.estimation.mekf import MEKF, MekfParams, REJECTION_KEYS
+from .runner import run_node
 
 DEG = math.pi / 180.0
 OK, WARN, ERROR, STALE = b'\x00', b'\x01', b'\x02', b'\x03'
@@ -236,16 +236,8 @@ class EstimatorNode(Node):
 
 def main(args=None):
     """Entry point (console script ``estimator``)."""
-    rclpy.init(args=args)
-    node = EstimatorNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(EstimatorNode, args, 'estimator')
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -4,7 +4,6 @@
 stderr and exit code 2, no traceback), spin until SIGINT or SIGTERM, then call the node's
 ``shutdown()`` (safe outputs, e.g. 0 V) before ``destroy_node()`` and ``try_shutdown()``.
 """
-import signal
 import sys
 
 import rclpy
@@ -19,12 +18,20 @@ CONFIG_ERRORS = (ConfigError, InvalidParameterValueException, InvalidParameterTy
 
 
 def run_node(factory, args=None, name='node'):
-    """Run the node built by ``factory()``; returns the process exit code."""
-    rclpy.init(args=args)
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    """Run the node built by ``factory()``; returns the process exit code.
+
+    rclpy.init installs the SIGINT and SIGTERM handlers (both shut the context down, so spin
+    returns and the node's ``shutdown()`` runs).
+    """
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: B902 - e.g. an unreadable params file: one line, exit 2
+        print(f'[FATAL] [{name}]: cannot start: {exc}', file=sys.stderr, flush=True)
+        return 2
     try:
         node = factory()
     except CONFIG_ERRORS as exc:
+        rclpy.logging.get_logger(name).fatal(f'refusing to start: {exc}')
         print(f'{name}: refusing to start: {exc}', file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return 2

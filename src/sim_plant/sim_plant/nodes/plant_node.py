@@ -36,10 +36,8 @@ import time
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from diagnostic_msgs.msg import DiagnosticArray
@@ -49,6 +47,7 @@ from sensor_msgs.msg import Imu, JointState, MagneticField
 from std_msgs.msg import Bool, Float64MultiArray
 
 from attitude_control.nodes import topics
+from attitude_control.nodes.runner import run_node
 from attitude_control.validation import ConfigError
 from sim_plant import ros_params
 from sim_plant.sim_runtime import SimRuntime
@@ -264,30 +263,7 @@ class PlantNode(Node):
 
 def main(args=None):
     """Entry point (console script ``plant``); returns the process exit code."""
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # noqa: B902 - e.g. an unreadable params file: one line, exit 2
-        print(f'[FATAL] [{NODE_NAME}]: cannot start: {exc}', file=sys.stderr)
-        return 2
-    try:
-        node = PlantNode()
-    except ConfigError as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f'refusing to start: {exc}')
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A signal (SIGINT or SIGTERM: rclpy.init handles both) can shut the context down
-        # while the executor takes a message; that is a normal shutdown.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(PlantNode, args, NODE_NAME)
 
 
 if __name__ == '__main__':
