@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..quaternion import skew
 
 #: Index of each J entry in a = [J11, J12, J13, J22, J23, J33].
 SYMMETRIC_INDEX = ((0, 1, 2), (1, 3, 4), (2, 4, 5))
@@ -44,8 +43,18 @@ def regressor_r(v):
 
 def regressor(omega, omega_dot_eq):
     """Y = -[omega x] Y_r(omega) - Y_r(omega_dot_eq), so that Y a_tilde =
-    (J_tilde omega) x omega - J_tilde omega_dot_eq."""
-    return -skew(omega) @ regressor_r(omega) - regressor_r(omega_dot_eq)
+    (J_tilde omega) x omega - J_tilde omega_dot_eq.
+
+    Written out element by element (one array instead of five per control period); the tests
+    check it against the matrix definition.
+    """
+    w1, w2, w3 = (float(x) for x in omega)
+    a1, a2, a3 = (float(x) for x in omega_dot_eq)
+    # rows of [w x] Y_r(w): -w3 r2 + w2 r3, w3 r1 - w1 r3, -w2 r1 + w1 r2 (r_i rows of Y_r(w))
+    return np.array([
+        [-a1, w3 * w1 - a2, -w2 * w1 - a3, w3 * w2, w3 * w3 - w2 * w2, -w2 * w3],
+        [-w3 * w1, -w3 * w2 - a1, w1 * w1 - w3 * w3, -a2, w1 * w2 - a3, w1 * w3],
+        [w2 * w1, w2 * w2 - w1 * w1, w2 * w3 - a1, -w1 * w2, -w1 * w3 - a2, -a3]])
 
 
 @dataclass(frozen=True)
