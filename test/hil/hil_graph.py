@@ -5,6 +5,7 @@ import bisect
 import math
 import os
 import tempfile
+import threading
 
 import numpy as np
 
@@ -12,14 +13,18 @@ from attitude_control import quaternion as Q
 from attitude_control.error_kinematics import euler_errors_321
 from testbed_bringup.graph import graph_nodes
 from testbed_bringup.graph_params import write_params_file
+from ros_helpers import Probe
 from testbed_bringup.processes import NodeProcess
 
 
 class EmulatedGraph:
     """The node processes of one emulated graph; logs in ``workdir``."""
 
-    def __init__(self, overrides=None, skip=(), workdir=None):
+    def __init__(self, overrides=None, skip=(), workdir=None, namespace=None):
         self.workdir = workdir or tempfile.mkdtemp(prefix='testbed_hil_')
+        # optional namespace (the nodes' parameter files name bare nodes, so it needs
+        # namespaced keys there); the tests rely on the private domain of test/conftest.py
+        self.namespace = namespace or ''
         self.specs = {s.name: s for s in graph_nodes('emulated') if s.name not in skip}
         for name, params in (overrides or {}).items():
             self.specs[name].params.update(params)
@@ -38,6 +43,8 @@ class EmulatedGraph:
             files.append(write_params_file(os.path.join(self.workdir, f'{name}.overrides.yaml'),
                                            spec.name, spec.params))
         self.procs[name] = NodeProcess(spec.package, spec.executable, files,
+                                       ros_args=(['-r', f'__ns:=/{self.namespace}']
+                                                 if self.namespace else []),
                                        log_path=os.path.join(self.workdir, f'{name}.log'))
         return self.procs[name]
 
@@ -49,6 +56,25 @@ class EmulatedGraph:
     def stop(self):
         """Stop every node (SIGINT, then SIGKILL); returns {name: exit code}."""
         return {name: p.stop() for name, p in self.procs.items()}
+
+
+class NsProbe(Probe):
+    """test/ros_helpers.Probe whose node lives in ``namespace`` (relative names resolve there)."""
+
+    def __init__(self, name, namespace):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        if not rclpy.ok():
+            rclpy.init()
+        self.rclpy = rclpy
+        self.node = rclpy.create_node(name, namespace=namespace)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self.received = {}
+        self._stop = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
 
 
 def stamp_s(stamp):

@@ -94,6 +94,15 @@ def mcu_config(params, imu_rate_hz):
                             imu_period_us=period_us, encoder_period_us=period_us)
 
 
+def gy80_params(cfg, mag_motor_field_scale=1.0):
+    """The sim plant's GY-80 parameters, the motors' field on the magnetometer scaled."""
+    p = GY80Params(noise=cfg.noise)
+    p.mag_wheel_coupling_T_per_V = tuple(
+        tuple(float(mag_motor_field_scale) * c for c in row)
+        for row in p.mag_wheel_coupling_T_per_V)
+    return p
+
+
 def warm_up(cfg):
     """Step a throwaway plant once, so the compiled kernel is loaded before real time starts
     (loading or compiling it takes seconds: an emulator starved that long looks unplugged)."""
@@ -129,17 +138,19 @@ class HilBridge:
         wiring: ``[(address, channel, polarity)] `` of wheels x, y, z.
         wheel_directions: encoder count sign per wheel (driver's ``wheel_directions``).
         hold_until_command: clamp the platform until the first non-zero voltage.
+        mag_motor_field_scale: factor on the model's motor field at the magnetometer (1: the
+            sim plant's GY-80 model; 0: magnetometer far from the motors).
         max_catch_up_s: largest lag the plant catches up in one tick, s.
     """
 
     def __init__(self, cfg, sabertooth, mcu, wiring, wheel_directions=(1, 1, 1),
-                 hold_until_command=True, max_catch_up_s=0.25):
+                 hold_until_command=True, max_catch_up_s=0.25, mag_motor_field_scale=1.0):
         self.cfg = cfg
         m = cfg.imu_per_period
         self.dt = cfg.period_s / m
         self.plant = Plant(cfg.plant, cfg.initial_state.copy(), period_s=self.dt,
                            substeps=max(1, cfg.substeps // m), disturbance=cfg.disturbance)
-        self.gy80 = GY80Model(GY80Params(noise=cfg.noise), seed=cfg.seed)
+        self.gy80 = GY80Model(gy80_params(cfg, mag_motor_field_scale), seed=cfg.seed)
         self.sabertooth = sabertooth
         self.mcu = mcu
         self.wiring = list(wiring)

@@ -74,6 +74,8 @@ OWN_PARAMETERS = {
     'hold_until_command': (True, 'platform clamped at the initial state until the Sabertooth '
                            'applies a non-zero voltage'),
     'max_catch_up_s': (0.25, 'largest real-time lag caught up in one tick, s'),
+    'mag_motor_field_scale': (1.0, "factor on the GY-80 model's field of the wheel motors at "
+                              'the magnetometer (1: as the sim plant; 0: none)'),
     'truth_decimation': (1, 'publish the ground truth and the applied voltage every n-th IMU '
                          'sample'),
     'fault.corrupt_frames': (10, 'frames damaged per corrupt_sensor_frames call'),
@@ -138,7 +140,8 @@ class EmulatedHardwareNode(Node):
         self.bridge = hil_bridge.HilBridge(
             self.cfg, self.sabertooth, self.mcu, self.wiring,
             wheel_directions=[int(d) for d in link['wheel_directions']],
-            hold_until_command=p['hold_until_command'], max_catch_up_s=p['max_catch_up_s'])
+            hold_until_command=p['hold_until_command'], max_catch_up_s=p['max_catch_up_s'],
+            mag_motor_field_scale=p['mag_motor_field_scale'])
         self.faults = {'sabertooth_cable_pulls': 0, 'sensor_cable_pulls': 0,
                        'corrupted_frames_requested': 0, 'dropped_frames_requested': 0,
                        'encoder_spikes': 0, 'stuck_sensor': 'none'}
