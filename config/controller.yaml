@@ -1,7 +1,7 @@
 # Controller node parameters: the paper's Fig. 6 conditions (section-6 plant model, adaptive
 # sliding with J_hat(0) = 10 J, both estimators), units in every name, tuned for real sensors
-# (config/scenarios/fig6_gy80.yaml): boundary layer 0.04 rad/s instead of the paper's 0.02 and
-# the decorrelated regressor, because the GY-80's rate noise otherwise saturates the drivers
+# (config/scenarios/fig6_gy80.yaml): boundary layer 0.05 rad/s instead of the paper's 0.02,
+# Gamma1 = 5 instead of 20 and the decorrelated regressor, because the GY-80's rate noise otherwise saturates the drivers
 # and biases J_hat (docs/model.md, 'Sensor noise').
 # ros2 run attitude_control controller --ros-args --params-file config/controller.yaml
 attitude_controller:
@@ -17,7 +17,7 @@ attitude_controller:
       lambda_per_s: 1.0
       K_N_m_s_per_rad: [4.0, 4.0, 4.0]
       P_N_m: [0.5, 0.5, 0.5]
-      phi_rad_s: 0.04
+      phi_rad_s: 0.05
       switching: sat
       equivalent_acceleration: exact
       J_hat0_kg_m2: [4.0, -0.016, 0.174, -0.016, 33.033, 0.088, 0.174, 0.088, 33.687]   # 10 J
@@ -28,7 +28,7 @@ attitude_controller:
       damping: relative
       Gamma_gain: 300000.0
       Gamma_weights: [1.0, 0.01, 0.01, 1.0, 0.01, 1.0]
-      Gamma1_per_s: [20.0, 20.0, 20.0]
+      Gamma1_per_s: [5.0, 5.0, 5.0]
       s_gate_rad_s: 0.1
       freeze_on_saturation: true
       min_diag_fraction: 0.01
