@@ -1,7 +1,8 @@
 # Controller node parameters: the paper's Fig. 6 conditions (section-6 plant model, adaptive
 # sliding with J_hat(0) = 10 J, both estimators), units in every name, tuned for real sensors
-# (config/scenarios/fig6_gy80.yaml): boundary layer 0.05 rad/s instead of the paper's 0.02,
-# Gamma1 = 5 instead of 20 and the decorrelated regressor, because the GY-80's rate noise otherwise saturates the drivers
+# (config/scenarios/fig6_gy80.yaml): K = 8, P = 0.2, boundary layer 0.05 rad/s (paper: 4, 0.5,
+# 0.02), Gamma1 = 5 instead of 20 and the decorrelated regressor, because the GY-80's rate
+# noise otherwise saturates the drivers
 # and biases J_hat (docs/model.md, 'Sensor noise').
 # ros2 run attitude_control controller --ros-args --params-file config/controller.yaml
 attitude_controller:
@@ -15,8 +16,8 @@ attitude_controller:
     controller:
       type: adaptive_sliding
       lambda_per_s: 1.0
-      K_N_m_s_per_rad: [4.0, 4.0, 4.0]
-      P_N_m: [0.5, 0.5, 0.5]
+      K_N_m_s_per_rad: [8.0, 8.0, 8.0]
+      P_N_m: [0.2, 0.2, 0.2]
       phi_rad_s: 0.05
       switching: sat
       equivalent_acceleration: exact

@@ -63,6 +63,7 @@ def graph_nodes(plant='sim', estimator=False, time_mode='realtime', config=None)
                                   [f('estimator.yaml')], {'use_sim_time': True}))
         return nodes
     if plant == 'hardware':
+        controller.params['controller.e_max_V'] = driver_voltage_limit([f('sabertooth.yaml')])
         return [NodeSpec('testbed_drivers', 'sabertooth_driver', 'sabertooth_driver',
                          [f('sabertooth.yaml')]),
                 NodeSpec('testbed_drivers', 'sensor_link_driver', 'sensor_link_driver',
@@ -73,6 +74,8 @@ def graph_nodes(plant='sim', estimator=False, time_mode='realtime', config=None)
     ports = emulated_ports()
     emulated = f('emulated_hardware.yaml')
     controller.params_files.append(emulated)
+    controller.params['controller.e_max_V'] = driver_voltage_limit([f('sabertooth.yaml'),
+                                                                    emulated])
     return [NodeSpec('testbed_bringup', 'emulated_hardware', 'emulated_hardware', [emulated],
                      {'sabertooth_port': ports['sabertooth'], 'sensors_port': ports['sensors'],
                       'driver_params_files': [f('sabertooth.yaml'), f('sensor_link.yaml'),
@@ -83,6 +86,24 @@ def graph_nodes(plant='sim', estimator=False, time_mode='realtime', config=None)
                      [f('sensor_link.yaml'), emulated], {'port': ports['sensors']}),
             NodeSpec('attitude_control', 'estimator', 'estimator', [f('estimator.yaml')]),
             controller]
+
+
+def driver_voltage_limit(files):
+    """The Sabertooth driver's ``voltage_limit_v`` (V) from its parameter files (the last file
+    that sets it wins, as with ``--params-file``): the controller's e_max must be the limit the
+    wheels really get, or its freeze-on-saturation safeguard never sees the clipping."""
+    import yaml
+    limit = None
+    for path in files:
+        with open(path, encoding='utf-8') as fh:
+            data = yaml.safe_load(fh) or {}
+        value = data.get('sabertooth_driver', {}).get('ros__parameters', {}).get(
+            'voltage_limit_v')
+        if value is not None:
+            limit = float(value)
+    if limit is None:
+        raise ValueError(f'voltage_limit_v: not set in {", ".join(files)}')
+    return limit
 
 
 def emulated_ports(folder=None):
