@@ -46,7 +46,9 @@ def test_bag_is_rosbag2_mcap_and_decodes(recorded):
         o = m.pose.pose.orientation
         assert abs(o.x ** 2 + o.y ** 2 + o.z ** 2 + o.w ** 2 - 1.0) < 1e-12
     cmds = [m.data for t, _, m in msgs if t == '/wheels/voltage_cmd']
-    assert len(cmds) == N + 1 and all(len(c) == 3 and np.all(np.abs(c) <= 40.0) for c in cmds)
+    # one command per instant, then (maybe) the controller's 0 V on shutdown
+    assert len(cmds) >= N + 1 and all(len(c) == 3 and np.all(np.abs(c) <= 40.0) for c in cmds)
+    assert all(not np.any(c) for c in cmds[N + 1:])
     ref = [m for t, _, m in msgs if t == '/attitude/reference']
     assert [stamp_ns(m) for m in ref] == [k * 10_000_000 for k in range(N + 1)]
 
@@ -85,6 +87,7 @@ def test_replayed_inputs_reproduce_the_recorded_commands(recorded):
     finally:
         ctl.stop()
         probe.close()
-    replayed = [m.data for _, m in probe.messages(topics.VOLTAGE_CMD)]
-    assert len(replayed) == len(recorded_cmds) == N + 1
-    np.testing.assert_allclose(np.array(replayed), np.array(recorded_cmds), rtol=0, atol=1e-12)
+    replayed = [m.data for _, m in probe.messages(topics.VOLTAGE_CMD)][:N + 1]
+    assert len(replayed) == N + 1
+    np.testing.assert_allclose(np.array(replayed), np.array(recorded_cmds[:N + 1]), rtol=0,
+                               atol=1e-12)

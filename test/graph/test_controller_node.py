@@ -85,6 +85,12 @@ def zero_after(probe, t):
     return [r for r, m in probe.messages(topics.VOLTAGE_CMD) if r > t and not any(m.data)]
 
 
+def last_all_zero(probe, k=15):
+    """The k most recent commands (in arrival order, robust to a late test thread) are 0 V."""
+    cmds = [m.data for _, m in probe.messages(topics.VOLTAGE_CMD)][-k:]
+    return len(cmds) == k and all(not any(c) for c in cmds)
+
+
 def arm(probe, on=True):
     return probe.call(SetBool, topics.ARM_SERVICE, SetBool.Request(data=on))
 
@@ -108,7 +114,7 @@ def test_imu_silence_gives_zero_within_two_periods_of_the_timeout(graph):
     # latched: fresh data alone does not resume; re-arming does
     feeder.imu_on = True
     time.sleep(0.3)
-    assert not nonzero_after(probe, time.monotonic() - 0.2)
+    assert last_all_zero(probe)
     assert any('stale' in m for m in diag_errors(probe, t_last))
     assert arm(probe).success
     wait_until(lambda: nonzero_after(probe, time.monotonic() - 0.05), 5.0, what='resume')
@@ -135,8 +141,7 @@ def test_disarmed_gives_zero(graph):
     assert arm(probe, False).success
     t0 = time.monotonic()
     time.sleep(0.3)
-    later = [m.data for r, m in probe.messages(topics.VOLTAGE_CMD) if r > t0 + 0.05]
-    assert later and all(not any(c) for c in later)
+    assert t0 and last_all_zero(probe)
 
 
 @pytest.mark.parametrize('fault', ['nan', 'wrong_length'])
@@ -154,7 +159,7 @@ def test_bad_input_gives_zero_and_an_error_until_good_data_and_rearm(graph, faul
     assert not arm(probe).success                   # the bad data is still arriving
     feeder.imu_nan = feeder.wheels_short = False
     time.sleep(0.3)
-    assert not nonzero_after(probe, time.monotonic() - 0.2)    # good data alone: still 0 V
+    assert last_all_zero(probe)                     # good data alone: still 0 V
     wait_until(lambda: arm(probe).success, 5.0, what='re-arm')
     wait_until(lambda: nonzero_after(probe, time.monotonic() - 0.05), 5.0, what='resume')
 

@@ -4,6 +4,7 @@
 stderr and exit code 2, no traceback), spin until SIGINT or SIGTERM, then call the node's
 ``shutdown()`` (safe outputs, e.g. 0 V) before ``destroy_node()`` and ``try_shutdown()``.
 """
+import signal
 import sys
 
 import rclpy
@@ -14,7 +15,7 @@ from rclpy.executors import ExternalShutdownException
 from attitude_control.validation import ConfigError
 
 CONFIG_ERRORS = (ConfigError, InvalidParameterValueException, InvalidParameterTypeException,
-                 ParameterUninitializedException, ValueError)
+                 ParameterUninitializedException, ValueError, OSError)
 
 
 def run_node(factory, args=None, name='node'):
@@ -45,6 +46,7 @@ def run_node(factory, args=None, name='node'):
         if rclpy.ok():
             raise
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C must not cut cleanup
         shutdown = getattr(node, 'shutdown', None)
         if shutdown is not None:
             try:

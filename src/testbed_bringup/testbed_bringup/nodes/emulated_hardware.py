@@ -31,7 +31,6 @@ Fault injection (std_srvs services, private names):
 """
 import array
 import os
-import signal
 import sys
 import time
 
@@ -39,14 +38,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
 from attitude_control.nodes import topics
 from attitude_control.validation import ConfigError
+from attitude_control.nodes.runner import run_node
 from sim_plant import ros_params
 from sim_plant.nodes import conversions as conv
 from testbed_bringup import hil_bridge
@@ -279,6 +277,10 @@ class EmulatedHardwareNode(Node):
                          self.hardware_id, values)
         self.pub_diag.publish(diag.array([st], self.get_clock().now().to_msg()))
 
+    def shutdown(self):
+        """Called by run_node on exit: stop the emulators and remove the ptys."""
+        self.close()
+
     def close(self):
         """Stop the emulators, remove the ptys and the folders this node created."""
         self.sabertooth.stop()
@@ -292,30 +294,7 @@ class EmulatedHardwareNode(Node):
 
 def main(args=None):
     """Entry point (console script ``emulated_hardware``); returns the process exit code."""
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # noqa: B902 - e.g. an unreadable params file: one line, exit 2
-        print(f'[FATAL] [{NODE_NAME}]: cannot start: {exc}', file=sys.stderr)
-        return 2
-    try:
-        node = EmulatedHardwareNode()
-    except (ConfigError, ValueError, OSError) as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f'refusing to start: {exc}')
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        if rclpy.ok():
-            raise
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)    # a second Ctrl-C must not leave ptys
-        node.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(EmulatedHardwareNode, args, NODE_NAME)
 
 
 if __name__ == '__main__':
