@@ -54,6 +54,7 @@ class Monitor:
         deep_be = QoSProfile(depth=2000, history=HistoryPolicy.KEEP_LAST,
                              reliability=ReliabilityPolicy.BEST_EFFORT)
         self.sc = scenario
+        self.required = _REQUIRED + (('s',) if record else ())   # plots show |s| too
         self.period = scenario.simulation.period_s
         self.metrics = MetricsAccumulator(scenario.simulation.transient_s, scenario.plant.e_max)
         self.rec = DecimatingRecorder(CHANNELS) if record else None
@@ -117,6 +118,7 @@ class Monitor:
         if tick is not None:
             v = msg.vector
             tick.s = np.array([v.x, v.y, v.z])
+            self._flush()
 
     def on_wheels(self, msg):
         tick = self._tick(msg.header.stamp, 'Omega')
@@ -144,7 +146,7 @@ class Monitor:
             tick = self.pending.get(self.next_k)
             if tick is None:
                 return
-            missing = [f for f in _REQUIRED if getattr(tick, f) is None]
+            missing = [f for f in self.required if getattr(tick, f) is None]
             if missing:
                 if all(self.seen.get(f, -1) > self.next_k for f in missing):
                     del self.pending[self.next_k]
