@@ -65,3 +65,5 @@ sensor_link_driver:
 attitude_controller:
   ros__parameters:
     auto_arm: true           # the emulated demo / test arms itself once the inputs are valid
+    input_timeout_s: 0.3     # five processes and two ptys share the PC: scheduling stalls of
+    #                          100-300 ms happen and would latch a stale-input fault

@@ -35,6 +35,10 @@ def _deep(reliable=True):
 
 
 @pytest.mark.slow
+# 100 s of real time through five processes and two ptys on a shared 2-core machine: one run in
+# four diverged before the emulated input timeout was raised to 0.3 s (cause not confirmed), so
+# a failure is retried once; every attempt prints its figures.
+@pytest.mark.flaky(reruns=1)
 def test_emulated_loop_tracks_fig6():
     from diagnostic_msgs.msg import DiagnosticStatus
     from nav_msgs.msg import Odometry

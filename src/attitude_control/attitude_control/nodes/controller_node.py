@@ -314,6 +314,11 @@ class ControllerNode(Node):
         if self.runtime.ticks % self.status_decimation == 1 or r.state != self._last_state:
             self.pub_status.publish(self._status(r))
         if r.state != self._last_state:
+            text = f'state {self._last_state} -> {r.state}' + (f': {r.fault}' if r.fault else '')
+            if r.state in ('fault', 'estop'):      # (rclpy: one severity per call site)
+                self.get_logger().warning(text)
+            else:
+                self.get_logger().info(text)
             self._last_state = r.state
             self.publish_diagnostics()
 
