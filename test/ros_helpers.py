@@ -60,16 +60,78 @@ def wait_until(predicate, timeout, period=0.01, what='condition'):
     raise AssertionError(f'timed out after {timeout} s waiting for {what}')
 
 
+def wait_for(predicate, timeout_s, period_s=0.01):
+    """Poll ``predicate`` until true or ``timeout_s`` passes; returns its last truth value."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(period_s)
+    return bool(predicate())
+
+
+class OutputNode:
+    """A node process (``python -m module --ros-args ...``) whose output a thread collects
+    while it runs (for tests that read the log as it happens)."""
+
+    def __init__(self, module, *params, params_file=None, ros_args=()):
+        cmd = [sys.executable, '-m', module, '--ros-args']
+        if params_file:
+            cmd += ['--params-file', str(params_file)]
+        cmd += list(ros_args)
+        for prm in params:
+            cmd += ['-p', prm]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True)
+        self.lines = []
+        self._t = threading.Thread(target=self._pump, daemon=True)
+        self._t.start()
+
+    def _pump(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    @property
+    def output(self):
+        """Everything the process printed so far."""
+        return ''.join(self.lines)
+
+    def wait(self, timeout_s):
+        """Wait for exit; returns the exit code."""
+        rc = self.proc.wait(timeout_s)
+        self._t.join(2.0)
+        return rc
+
+    def kill(self):
+        """SIGKILL (a crash, as far as the node can tell)."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+
+    def stop(self):
+        """SIGINT (the clean shutdown path of main()), SIGKILL after 10 s; the exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(10)
+        self._t.join(2.0)
+        return self.proc.returncode
+
+
 class Probe:
     """An rclpy node spun in a background thread, to publish, collect and call services."""
 
-    def __init__(self, name='probe'):
+    def __init__(self, name='probe', namespace=None):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         if not rclpy.ok():
             rclpy.init()
         self.rclpy = rclpy
-        self.node = rclpy.create_node(name)
+        self.node = rclpy.create_node(name, namespace=namespace) if namespace else \
+            rclpy.create_node(name)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.lock = threading.Lock()

@@ -7,13 +7,12 @@ Every wait polls with a deadline (robust on a loaded 2-core machine).
 """
 import pathlib
 import signal
-import subprocess
-import sys
 import threading
 import time
 
 import pytest
 
+from ros_helpers import OutputNode, wait_for
 from testbed_drivers.emulators.virtual_sabertooth import VirtualSabertooth, VirtualSabertoothPty
 
 pytestmark = pytest.mark.ros
@@ -23,47 +22,12 @@ PARAMS = REPO / 'config' / 'sabertooth.yaml'
 STARTUP_S = 30.0   # rclpy import + bootstrap re-exec on a loaded machine
 
 
-def wait_for(pred, timeout_s, period_s=0.01):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(period_s)
-    return bool(pred())
-
-
-class Driver:
+class Driver(OutputNode):
     """The driver node in a child process; output collected by a thread."""
 
     def __init__(self, *params, params_file=True):
-        cmd = [sys.executable, '-m', 'testbed_drivers.nodes.sabertooth_driver', '--ros-args']
-        if params_file:
-            cmd += ['--params-file', str(PARAMS)]
-        for prm in params:
-            cmd += ['-p', prm]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True)
-        self.lines = []
-        self._t = threading.Thread(target=self._pump, daemon=True)
-        self._t.start()
-
-    def _pump(self):
-        for line in self.proc.stdout:
-            self.lines.append(line)
-
-    @property
-    def output(self):
-        return ''.join(self.lines)
-
-    def wait(self, timeout_s):
-        rc = self.proc.wait(timeout_s)
-        self._t.join(2.0)
-        return rc
-
-    def kill(self):
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait(10)
+        super().__init__('testbed_drivers.nodes.sabertooth_driver', *params,
+                         params_file=PARAMS if params_file else None)
 
 
 class Peer:

@@ -20,6 +20,7 @@ import time
 import numpy as np
 import pytest
 
+from ros_helpers import wait_for
 from testbed_drivers.emulators.virtual_mcu import VirtualMcu, VirtualMcuConfig
 from testbed_drivers.sensor_link.gy80 import Gy80Config, rotation_matrix
 
@@ -41,15 +42,6 @@ WHEEL_SPEEDS = (5.0, -3.0, 0.5)  # rad/s
 GYRO_TOL = Gy80Config().gyro_rad_s_per_lsb * 3  # quantisation of sample and bias
 ACCEL_TOL = Gy80Config().accel_m_s2_per_lsb * 0.51
 MAG_TOL = Gy80Config().mag_t_per_lsb * 0.51
-
-
-def wait_for(pred, timeout_s, period_s=0.01):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(period_s)
-    return bool(pred())
 
 
 def driver_cmd(*params):

@@ -9,8 +9,6 @@ Every wait polls with a deadline.
 """
 import math
 import pathlib
-import subprocess
-import sys
 import threading
 import time
 
@@ -20,6 +18,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from attitude_control import quaternion as qa
+from ros_helpers import OutputNode, wait_for
 from sim_plant.sensors import GY80Model, GY80Params
 
 pytestmark = pytest.mark.ros
@@ -31,15 +30,6 @@ T0 = 1000.0           # sensor stamps start here (s)
 RATE_HZ = 100.0
 DURATION_S = 12.0
 TILT_EULER = qa.to_euler_321(Q_TILT)
-
-
-def wait_for(pred, timeout_s, period_s=0.01):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(period_s)
-    return bool(pred())
 
 
 def truth_rotation(t):
@@ -57,38 +47,11 @@ def truth_rate(t):
                      -dth * math.sin(ph) + dpsi * math.cos(ph) * math.cos(th)])
 
 
-class Estimator:
+class Estimator(OutputNode):
     """The node in a child process, output collected by a thread."""
 
     def __init__(self, *params):
-        cmd = [sys.executable, '-m', 'attitude_control.nodes.estimator_node', '--ros-args',
-               '--params-file', str(PARAMS)]
-        for prm in params:
-            cmd += ['-p', prm]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True)
-        self.lines = []
-        self._t = threading.Thread(target=self._pump, daemon=True)
-        self._t.start()
-
-    def _pump(self):
-        for line in self.proc.stdout:
-            self.lines.append(line)
-
-    @property
-    def output(self):
-        return ''.join(self.lines)
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(2)     # SIGINT: clean shutdown path of main()
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(10)
-        self._t.join(2.0)
-        return self.proc.returncode
+        super().__init__('attitude_control.nodes.estimator_node', *params, params_file=PARAMS)
 
 
 class Peer:

@@ -5,7 +5,6 @@ import bisect
 import math
 import os
 import tempfile
-import threading
 
 import numpy as np
 
@@ -13,7 +12,7 @@ from attitude_control import quaternion as Q
 from attitude_control.error_kinematics import euler_errors_321
 from testbed_bringup.graph import graph_nodes
 from testbed_bringup.graph_params import write_params_file
-from ros_helpers import Probe
+from attitude_control.nodes.conversions import stamp_to_s as stamp_s
 from testbed_bringup.processes import NodeProcess
 
 
@@ -56,30 +55,6 @@ class EmulatedGraph:
     def stop(self):
         """Stop every node (SIGINT, then SIGKILL); returns {name: exit code}."""
         return {name: p.stop() for name, p in self.procs.items()}
-
-
-class NsProbe(Probe):
-    """test/ros_helpers.Probe whose node lives in ``namespace`` (relative names resolve there)."""
-
-    def __init__(self, name, namespace):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        if not rclpy.ok():
-            rclpy.init()
-        self.rclpy = rclpy
-        self.node = rclpy.create_node(name, namespace=namespace)
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self.lock = threading.Lock()
-        self.received = {}
-        self._stop = False
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-
-def stamp_s(stamp):
-    """builtin_interfaces/Time -> seconds."""
-    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 class TruthSeries:

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from hil_graph import EmulatedGraph, NsProbe, stamp_s
-from ros_helpers import wait_until
+from hil_graph import EmulatedGraph, stamp_s
+from ros_helpers import Probe, wait_until
 
 pytestmark = pytest.mark.ros
 COMMAND_V = (2.0, -3.0, 4.0)
@@ -48,7 +48,7 @@ class Rig:
         self.graph = EmulatedGraph(
             overrides={BRIDGE: {'disturbance.harmonic.amplitude_Nm': [0.0, 0.0, 0.0]}},
             skip=('attitude_controller',))
-        self.probe = NsProbe('hil_fault_probe', self.graph.namespace)
+        self.probe = Probe('hil_fault_probe', namespace=self.graph.namespace)
         p = self.probe
         p.collect(Vector3Stamped, f'{BRIDGE}/applied_voltage', _qos())
         p.collect(DiagnosticArray, topics.DIAGNOSTICS, _qos(), keep=5000)

@@ -18,8 +18,8 @@ import time
 import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from hil_graph import EmulatedGraph, NsProbe, euler_errors_deg, rms, stamp_s, TruthSeries
-from ros_helpers import wait_until
+from hil_graph import EmulatedGraph, euler_errors_deg, rms, stamp_s, TruthSeries
+from ros_helpers import Probe, wait_until
 
 pytestmark = pytest.mark.ros
 AXES = ('roll', 'pitch', 'yaw')
@@ -54,7 +54,7 @@ def test_emulated_loop_tracks_fig6():
     # estimation error). Here the magnetometer sees no motor field (mounted away from the
     # motors, or motor-field compensated); the threshold is unchanged.
     graph = EmulatedGraph(overrides={'emulated_hardware': {'mag_motor_field_scale': 0.0}})
-    probe = NsProbe('hil_e2e_probe', graph.namespace)
+    probe = Probe('hil_e2e_probe', namespace=graph.namespace)
     truth, est = TruthSeries(), TruthSeries()
     refs = []
 

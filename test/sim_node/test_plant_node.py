@@ -20,6 +20,7 @@ import yaml
 
 from attitude_control import quaternion as Q
 from attitude_control.nodes import topics
+from ros_helpers import wait_for
 from sim_plant import ros_params
 from sim_plant.plant import Plant
 from sim_plant.sensors import DEG
@@ -31,15 +32,6 @@ PARAMS = REPO / 'config' / 'sim_plant.yaml'
 STARTUP_S = 40.0            # rclpy import + bootstrap re-exec + discovery on a loaded machine
 PERIOD_NS = 10_000_000
 IDEAL = ('sensors.noise:=false', 'sensors.encoder_quantisation:=false')
-
-
-def wait_for(pred, timeout_s, period_s=0.01):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(period_s)
-    return bool(pred())
 
 
 def ns(stamp):
