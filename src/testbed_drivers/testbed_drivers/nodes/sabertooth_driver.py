@@ -23,12 +23,12 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType, SetParametersResult)
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, Float64MultiArray
 
 from testbed_drivers import diagnostics as diag
+from testbed_drivers.nodes.spin import record_signals, spin_until_signal
 from testbed_drivers.sabertooth.bus import SabertoothDriverCore
 from testbed_drivers.sabertooth.config import BAUD_RATES, PROTOCOLS, SabertoothConfig
 
@@ -184,6 +184,7 @@ class SabertoothDriverNode(Node):
 
 def main(args=None):
     """Entry point (console script ``sabertooth_driver``); returns the process exit code."""
+    record_signals()
     rclpy.init(args=args)
     try:
         node = SabertoothDriverNode()
@@ -193,15 +194,7 @@ def main(args=None):
         rclpy.try_shutdown()
         return 2
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A signal can shut the context down while the executor is taking a message; rclpy
-        # then raises RuntimeError from take_message. That is a normal shutdown; anything
-        # else (context still ok) is a real error and propagates after the zero below.
-        if rclpy.ok():
-            raise
+        spin_until_signal(node)      # a real error propagates after the zero below
     finally:
         node.shutdown_outputs()
         node.destroy_node()

@@ -37,7 +37,7 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.time import Time
@@ -45,6 +45,7 @@ from sensor_msgs.msg import Imu, JointState, MagneticField
 from std_srvs.srv import Trigger
 
 from testbed_drivers import diagnostics as diag
+from testbed_drivers.nodes.spin import record_signals, spin_until_signal
 from testbed_drivers.sensor_link import messages as m
 from testbed_drivers.sensor_link.clock_sync import ClockSync
 from testbed_drivers.sensor_link.encoders import WheelEncoders, wrap_u32_delta
@@ -618,6 +619,7 @@ class SensorLinkDriver(Node):
 
 def main(args=None):
     """Run the node (Jazzy pattern); exit 1 with an error naming a bad parameter."""
+    record_signals()
     rclpy.init(args=args)
     try:
         node = SensorLinkDriver()
@@ -627,9 +629,7 @@ def main(args=None):
         sys.exit(1)
     executor = MultiThreadedExecutor(num_threads=2)
     try:
-        rclpy.spin(node, executor=executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_until_signal(node, executor=executor)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
