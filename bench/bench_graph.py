@@ -24,17 +24,19 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 ECHO = r"""
+import sys
 import rclpy
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray
 from attitude_control.nodes import topics
+from attitude_control.nodes.runner import make_executor
 rclpy.init()
 n = rclpy.create_node('echo')
 pub = n.create_publisher(Float64MultiArray, topics.VOLTAGE_CMD, topics.COMMAND_QOS)
 msg = Float64MultiArray(data=[0.0, 0.0, 0.0])
 n.create_subscription(Imu, topics.IMU_DATA, lambda m: pub.publish(msg), topics.SENSOR_QOS)
 try:
-    rclpy.spin(n)
+    rclpy.spin(n, executor=make_executor())
 except BaseException:
     pass
 """
@@ -50,25 +52,32 @@ class Bench:
 
     def __init__(self):
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Imu, JointState
         from std_msgs.msg import Float64MultiArray
         from attitude_control.nodes import topics
+        from attitude_control.nodes.runner import (freeze_startup_objects, make_executor,
+                                                   tune_process_for_latency)
+        tune_process_for_latency()      # the measuring side gets the same tuning as the nodes
         rclpy.init()
         self.topics = topics
         self.node = rclpy.create_node('bench_graph')
-        self.ex = SingleThreadedExecutor()
+        self.ex = make_executor()
         self.ex.add_node(self.node)
         self.Imu, self.JointState, self.Clock = Imu, JointState, Clock
         self.imu_pub = self.node.create_publisher(Imu, topics.IMU_DATA, topics.SENSOR_QOS)
         self.wheel_pub = self.node.create_publisher(JointState, topics.WHEELS_STATE,
                                                     topics.SENSOR_QOS)
         self.clock_pub = self.node.create_publisher(Clock, '/clock', 10)
-        self.arrivals = []
-        self.node.create_subscription(Float64MultiArray, topics.VOLTAGE_CMD,
-                                      lambda m: self.arrivals.append(time.perf_counter()),
+        self.arrivals = []      # perf_counter at arrival
+        self.sources = []       # the DDS source timestamp (writer's clock at publish), ns
+        self.node.create_subscription(Float64MultiArray, topics.VOLTAGE_CMD, self.on_cmd,
                                       topics.COMMAND_QOS)
+        freeze_startup_objects()
+
+    def on_cmd(self, msg, info):
+        self.arrivals.append(time.perf_counter())
+        self.sources.append(info['source_timestamp'])
 
     def spin_for(self, seconds):
         end = time.perf_counter() + seconds
@@ -122,9 +131,10 @@ class Bench:
         return out
 
 
-def node_proc(module, *args):
+def node_proc(module, *args, executor='lean'):
+    env = dict(os.environ, ATTITUDE_EXECUTOR=executor)
     return subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
 
 
 def cpu_seconds(pid):
@@ -141,45 +151,19 @@ def stop(p):
         p.kill()
 
 
-def main():
-    params = os.path.join(REPO, 'config', 'controller.yaml')
-    b = Bench()
-    print('1. latency imu/data -> wheels/voltage_cmd (ms), 1000 round trips each, interleaved')
-    res = {'echo': [], 'controller': []}
-    for _ in range(2):
-        echo = subprocess.Popen([sys.executable, '-c', ECHO], stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)
-        b.wait_matched()
-        res['echo'] += b.latency(500, with_wheels=False)
-        stop(echo)
-        ctl = node_proc('attitude_control.nodes.controller_node', '--params-file', params,
-                        '-p', 'use_sim_time:=true', '-p', 'auto_arm:=true',
-                        '-p', 'trajectory.type:=hold')
-        b.wait_matched()
-        b.arrivals.clear()
-        res['controller'] += b.latency(500, with_wheels=True)
-        stop(ctl)
-        b.spin_for(0.5)
-    for name in ('echo', 'controller'):
-        v = [1e3 * x for x in res[name]]
-        print(f'   {name:10s} n={len(v):4d}  p50 {statistics.median(v):6.3f}  '
-              f'p99 {pct(v, 99):6.3f}')
-    added = 1e3 * (pct(res['controller'], 99) - pct(res['echo'], 99))
-    print(f'   controller adds {added:.3f} ms at p99 '
-          f'({1e3 * (statistics.median(res["controller"]) - statistics.median(res["echo"])):.3f}'
-          f' ms at p50); target <= 0.3 ms at p99')
-
-    print('2. controller on its steady-clock timer at 400 Hz for 10 s (inputs at 400 Hz, '
-          'telemetry every 4th period = 100 Hz)')
+def rate(b, params, name, kind, seconds=10.0):
+    """The controller at 400 Hz on its steady clock; jitter of the command arrivals, CPU."""
     ctl = node_proc('attitude_control.nodes.controller_node', '--params-file', params,
                     '-p', 'control_rate_hz:=400.0', '-p', 'auto_arm:=true',
-                    '-p', 'trajectory.type:=hold', '-p', 'telemetry_decimation:=4')
+                    '-p', 'trajectory.type:=hold', '-p', 'telemetry_decimation:=4',
+                    executor=kind)
     b.wait_matched()
     b.arrivals.clear()
+    b.sources.clear()
     c0, w0 = cpu_seconds(ctl.pid), time.perf_counter()
     t_next = time.perf_counter()
     k = 0
-    while time.perf_counter() - w0 < 10.0:
+    while time.perf_counter() - w0 < seconds:
         now = time.perf_counter()
         if now >= t_next:
             imu, js, _ = b.inputs(0.0)
@@ -189,18 +173,63 @@ def main():
             b.imu_pub.publish(imu)
             k += 1
             t_next += 0.0025
-        b.ex.spin_once(timeout_sec=0.0002)
+        b.ex.spin_once(timeout_sec=max(0.0, t_next - time.perf_counter()))
     wall = time.perf_counter() - w0
     cpu = cpu_seconds(ctl.pid) - c0
     stop(ctl)
-    arr = b.arrivals[len(b.arrivals) // 20:]          # drop the start-up
-    periods = [1e3 * (y - x) for x, y in zip(arr, arr[1:])]
-    jitter = [abs(p - 2.5) for p in periods]
-    print(f'   {len(arr) / (arr[-1] - arr[0]):.1f} commands/s, period p50 '
-          f'{statistics.median(periods):.3f} ms, |period - 2.5 ms| p50 {pct(jitter, 50):.3f} ms '
-          f'p99 {pct(jitter, 99):.3f} ms ({100 * pct(jitter, 99) / 2.5:.1f} % of the period; '
-          f'target < 10 %)')
-    print(f'   controller CPU {100 * cpu / wall:.1f} % of one core ({k} input pairs sent)')
+    n0 = len(b.arrivals) // 20                     # drop the start-up
+    arr = b.arrivals[n0:]
+    src = [1e-9 * t for t in b.sources[n0:]]
+    print(f'   {name}: {len(arr) / (arr[-1] - arr[0]):.1f} commands/s, controller CPU '
+          f'{100 * cpu / wall:.1f} % of one core ({k} input pairs sent)')
+    for label, times in (('published (DDS source stamp)', src), ('received by the bench', arr)):
+        periods = [1e3 * (y - x) for x, y in zip(times, times[1:])]
+        jitter = [abs(p - 2.5) for p in periods]
+        print(f'      {label:29s} period p50 {statistics.median(periods):.3f} ms, '
+              f'|period - 2.5 ms| p50 {pct(jitter, 50):.3f} p99 {pct(jitter, 99):.3f} '
+              f'max {max(jitter):.3f} ms: p99 = {100 * pct(jitter, 99) / 2.5:.1f} % of the period')
+    b.spin_for(0.5)
+
+
+def main():
+    params = os.path.join(REPO, 'config', 'controller.yaml')
+    b = Bench()
+    print('1. latency imu/data -> wheels/voltage_cmd (ms), 1000 round trips each, interleaved;'
+          " controller with the LeanExecutor and, as baseline, rclpy's SingleThreadedExecutor")
+    res = {'echo': [], 'controller': [], 'echo (rclpy executor)': [],
+           'controller (rclpy executor)': []}
+    for _ in range(2):
+        for name, kind in (('echo', 'lean'), ('echo (rclpy executor)', 'standard')):
+            echo = subprocess.Popen([sys.executable, '-c', ECHO], stdout=subprocess.DEVNULL,
+                                    stderr=subprocess.DEVNULL,
+                                    env=dict(os.environ, ATTITUDE_EXECUTOR=kind))
+            b.wait_matched()
+            res[name] += b.latency(500, with_wheels=False)
+            stop(echo)
+        for name, kind in (('controller', 'lean'), ('controller (rclpy executor)', 'standard')):
+            ctl = node_proc('attitude_control.nodes.controller_node', '--params-file', params,
+                            '-p', 'use_sim_time:=true', '-p', 'auto_arm:=true',
+                            '-p', 'trajectory.type:=hold', executor=kind)
+            b.wait_matched()
+            b.arrivals.clear()
+            res[name] += b.latency(500, with_wheels=True)
+            stop(ctl)
+            b.spin_for(0.5)
+    for name, v in res.items():
+        v = [1e3 * x for x in v]
+        print(f'   {name:28s} n={len(v):4d}  p50 {statistics.median(v):6.3f}  '
+              f'p99 {pct(v, 99):6.3f}')
+    pairs = (('controller', 'echo'), ('controller (rclpy executor)', 'echo (rclpy executor)'))
+    for name, echo in pairs:
+        added = 1e3 * (pct(res[name], 99) - pct(res[echo], 99))
+        added50 = 1e3 * (statistics.median(res[name]) - statistics.median(res[echo]))
+        print(f'   {name} adds {added:.3f} ms at p99 ({added50:.3f} ms at p50) over {echo}; '
+              'target <= 0.3 ms at p99')
+
+    print('2. controller on its steady-clock timer at 400 Hz for 10 s (inputs at 400 Hz, '
+          'telemetry every 4th period = 100 Hz); target: jitter p99 < 10 % of the period')
+    for name, kind in (('LeanExecutor', 'lean'), ('rclpy executor', 'standard')):
+        rate(b, params, name, kind)
     b.node.destroy_node()
 
     print('3. lockstep Fig. 6, 100 s at 100 Hz')
@@ -212,12 +241,20 @@ def main():
     t0 = time.perf_counter()
     run_scenario(load_scenario(fig6), record=False)
     t_in = time.perf_counter() - t0
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        res = run_graph(load_scenario(fig6), workdir=tmp, record=False, progress=False)
-        t_graph = time.perf_counter() - t0
-    print(f'   over DDS:   {t_graph:6.2f} s wall (incl. node start-up), {100 / t_graph:5.1f}x '
-          f'real time, {res.steps / t_graph:6.0f} periods/s')
+    runs = {}
+    for name, kind in (('LeanExecutor', 'lean'), ('rclpy executor', 'standard')):
+        os.environ['ATTITUDE_EXECUTOR'] = kind          # the nodes and the monitor
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            res = run_graph(load_scenario(fig6), workdir=tmp, record=False, progress=False)
+            runs[name] = (time.perf_counter() - t0, res)
+    os.environ.pop('ATTITUDE_EXECUTOR')
+    for name, (t_graph, res) in runs.items():
+        loop = res.metrics['graph']['loop_wall_s']
+        print(f'   over DDS, {name:15s} {t_graph:6.2f} s wall incl. node start-up '
+              f'({100 / t_graph:5.1f}x real time); the loop itself (first to last period) '
+              f'{loop:6.2f} s ({100 / loop:5.1f}x real time, {res.steps / loop:6.0f} periods/s); '
+              f'periods lost {res.metrics["graph"]["periods_lost"]}')
     print(f'   in process: {t_in:6.2f} s wall, {100 / t_in:5.1f}x real time; target over DDS: 10x')
 
 

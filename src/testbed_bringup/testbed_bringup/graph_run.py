@@ -64,6 +64,7 @@ class Monitor:
         self.wheels_lost = 0
         self.next_k = 0
         self.t_latest = -1.0
+        self.wall_first = self.wall_last = None     # perf_counter at the first, last truth
         self.J_hat = np.full(6, np.nan)
         self.tau_hat = np.full(3, np.nan)
         node.create_subscription(Odometry, topics.GROUND_TRUTH, self.on_truth, deep_rel)
@@ -92,6 +93,9 @@ class Monitor:
         return self.pending.setdefault(k, _Tick())
 
     def on_truth(self, msg):
+        self.wall_last = time.perf_counter()
+        if self.wall_first is None:
+            self.wall_first = self.wall_last
         tick = self._tick(msg.header.stamp, 'q')
         if tick is not None:
             o, w = msg.pose.pose.orientation, msg.twist.twist.angular
@@ -186,8 +190,8 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     rosbag2 (MCAP) bag there (:mod:`.bag`).
     """
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from attitude_control.nodes import topics
+    from attitude_control.nodes.runner import make_executor
     workdir = workdir or tempfile.mkdtemp(prefix='testbed_graph_')
     os.makedirs(workdir, exist_ok=True)
     cparams = controller_params(scenario)
@@ -207,7 +211,7 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     if not rclpy.ok():
         rclpy.init()
     node = rclpy.create_node('testbed_monitor')
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     executor.add_node(node)
     monitor = Monitor(node, scenario, record=record)
     recorder = None
@@ -241,7 +245,11 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
                                  log_path=os.path.join(workdir, 'plant.log')))
         last_progress, last_t, last_change = 0.0, -1.0, time.monotonic()
         while monitor.next_k <= scenario.simulation.n_steps:
-            executor.spin_once(timeout_sec=0.05)
+            # In batches: the monitor's readers are deep (2000 samples), so it wakes every 5 ms
+            # and drains them rather than once per message; on 2 cores that leaves the CPU to
+            # the plant and the controller, whose loop it is.
+            time.sleep(0.005)
+            executor.spin_once(timeout_sec=0.0)
             now = time.monotonic()
             if monitor.t_latest > last_t:
                 last_t, last_change = monitor.t_latest, now
@@ -275,5 +283,7 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
                                'periods_lost': monitor.skipped,
                                'wheel_states_lost': monitor.wheels_lost,
                                'noise': bool(noise), 'estimator': bool(estimator),
+                               'loop_wall_s': (monitor.wall_last - monitor.wall_first
+                                               if monitor.wall_first is not None else None),
                                'workdir': workdir}
     return result

@@ -12,6 +12,9 @@ convert call argument '0'`` while the context is still ok, and the node exits wi
 (seen under load in CI; also ros/joint_state_publisher#117). testbed_drivers has the same
 guard in its ``nodes/spin.py`` (it must not depend on this package).
 """
+import ctypes
+import gc
+import os
 import signal
 import sys
 import threading
@@ -19,9 +22,10 @@ import threading
 import rclpy
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterUninitializedException)
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 from attitude_control.validation import ConfigError
+from .executor import LeanExecutor
 
 CONFIG_ERRORS = (ConfigError, InvalidParameterValueException, InvalidParameterTypeException,
                  ParameterUninitializedException, ValueError, OSError)
@@ -33,6 +37,46 @@ def _note_signal(signum, frame):   # noqa: ARG001 - signal handler signature
     _signalled.set()
 
 
+def tune_process_for_latency():
+    """Two process-wide settings for the control loops, applied before rclpy.init.
+
+    * Linux timer slack 1 ns (prctl PR_SET_TIMERSLACK; inherited by the threads DDS starts):
+      the default 50 us slack delays every timed wait -- a timer's wake-up, a wait with a
+      timeout -- by up to 50 us. Measured here: an rcl wait that times out at once takes 90 us
+      with the default slack and 28 us with 1 ns.
+    * ``freeze_startup_objects()`` is called once the node is built (see there).
+    Harmless where unsupported (no prctl: nothing happens).
+    """
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(29, 1, 0, 0, 0)     # PR_SET_TIMERSLACK = 29
+    except (OSError, AttributeError):
+        pass
+
+
+def freeze_startup_objects():
+    """Move everything allocated at start-up out of the garbage collector's view (gc.freeze).
+
+    A node holds ~10^5 long-lived objects after its imports; every full collection walked them
+    all (8 ms for a bare rclpy process, measured), a pause every few hundred control periods.
+    Frozen, a collection only walks what the loop itself allocated since.
+    """
+    gc.collect()
+    gc.freeze()
+
+
+def make_executor():
+    """LeanExecutor (nodes/executor.py), or rclpy's own with ATTITUDE_EXECUTOR=standard.
+
+    The switch exists for side-by-side benchmarks (bench/bench_graph.py) and for diagnosis.
+    """
+    kind = os.environ.get('ATTITUDE_EXECUTOR', 'lean')
+    if kind == 'standard':
+        return SingleThreadedExecutor()
+    if kind != 'lean':
+        raise ValueError(f'environment ATTITUDE_EXECUTOR: {kind!r} is not lean or standard')
+    return LeanExecutor()
+
+
 def run_node(factory, args=None, name='node'):
     """Run the node built by ``factory()``; returns the process exit code.
 
@@ -40,6 +84,7 @@ def run_node(factory, args=None, name='node'):
     returns and the node's ``shutdown()`` runs).
     """
     _signalled.clear()
+    tune_process_for_latency()
     signal.signal(signal.SIGINT, _note_signal)
     signal.signal(signal.SIGTERM, _note_signal)
     try:
@@ -48,14 +93,21 @@ def run_node(factory, args=None, name='node'):
         print(f'[FATAL] [{name}]: cannot start: {exc}', file=sys.stderr, flush=True)
         return 2
     try:
+        executor = make_executor()
+    except ValueError as exc:
+        print(f'[FATAL] [{name}]: cannot start: {exc}', file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    try:
         node = factory()
     except CONFIG_ERRORS as exc:
         rclpy.logging.get_logger(name).fatal(f'refusing to start: {exc}')
         print(f'{name}: refusing to start: {exc}', file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return 2
+    freeze_startup_objects()
     try:
-        rclpy.spin(node)
+        rclpy.spin(node, executor=executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
