@@ -5,10 +5,15 @@
    a new instant are in) and, side by side in the same run, through a minimal echo node that
    republishes a Float64MultiArray as soon as imu/data arrives. Target: the controller adds at
    most 0.3 ms at p99 over the echo.
-2. Rate: the controller on its steady-clock timer at 400 Hz; command period jitter p50 / p99 at
-   a subscriber, and the controller process's CPU use. Target: jitter p99 < 10 % of 2.5 ms.
+2. Rate: the controller on its steady-clock timer at 400 Hz; command period jitter p50 / p99
+   from the DDS source stamps (when the controller published) and from the arrival times at the
+   bench, and the controller process's CPU use. Baseline in the same run: a bare Python loop
+   sleeping to 400 Hz deadlines, i.e. the timer jitter this machine gives any process. Target:
+   jitter p99 < 10 % of 2.5 ms.
 3. Lockstep: the Fig. 6 scenario, 100 s at 100 Hz, plant and controller over DDS; beside it the
    same scenario in process. Target: 10x real time.
+Sections 1-3 each run the nodes with the suite's LeanExecutor (attitude_control/nodes/
+executor.py) and, as the baseline, with rclpy's SingleThreadedExecutor (ATTITUDE_EXECUTOR).
 All nodes run as separate processes in a private ROS domain.
 """
 import os
@@ -39,6 +44,24 @@ try:
     rclpy.spin(n, executor=make_executor())
 except BaseException:
     pass
+"""
+
+
+# The platform's own floor for section 2, in a process of its own: sleep to absolute deadlines
+# at 400 Hz (no ROS, same timer slack as the nodes) and print the wake-up times.
+TIMER_FLOOR = r"""
+import ctypes, sys, time
+ctypes.CDLL(None).prctl(29, 1, 0, 0, 0)
+P, N = 0.0025, int(sys.argv[1])
+t_next = time.perf_counter() + P
+out = []
+for _ in range(N):
+    d = t_next - time.perf_counter()
+    if d > 0:
+        time.sleep(d)
+    out.append(time.perf_counter())
+    t_next += P
+print(' '.join(repr(t) for t in out))
 """
 
 
@@ -183,12 +206,25 @@ def rate(b, params, name, kind, seconds=10.0):
     print(f'   {name}: {len(arr) / (arr[-1] - arr[0]):.1f} commands/s, controller CPU '
           f'{100 * cpu / wall:.1f} % of one core ({k} input pairs sent)')
     for label, times in (('published (DDS source stamp)', src), ('received by the bench', arr)):
-        periods = [1e3 * (y - x) for x, y in zip(times, times[1:])]
-        jitter = [abs(p - 2.5) for p in periods]
-        print(f'      {label:29s} period p50 {statistics.median(periods):.3f} ms, '
-              f'|period - 2.5 ms| p50 {pct(jitter, 50):.3f} p99 {pct(jitter, 99):.3f} '
-              f'max {max(jitter):.3f} ms: p99 = {100 * pct(jitter, 99) / 2.5:.1f} % of the period')
+        print_jitter(label, times)
     b.spin_for(0.5)
+
+
+def print_jitter(label, times):
+    periods = [1e3 * (y - x) for x, y in zip(times, times[1:])]
+    jitter = [abs(p - 2.5) for p in periods]
+    print(f'      {label:29s} period p50 {statistics.median(periods):.3f} ms, '
+          f'|period - 2.5 ms| p50 {pct(jitter, 50):.3f} p99 {pct(jitter, 99):.3f} '
+          f'max {max(jitter):.3f} ms: p99 = {100 * pct(jitter, 99) / 2.5:.1f} % of the period')
+
+
+def timer_floor(seconds=10.0):
+    """Baseline: a bare Python process sleeping to 400 Hz deadlines (what the OS gives)."""
+    out = subprocess.run([sys.executable, '-c', TIMER_FLOOR, str(int(seconds * 400))],
+                         capture_output=True, text=True, check=True).stdout.split()
+    times = [float(t) for t in out][len(out) // 20:]
+    print('   baseline, a bare sleep-to-deadline loop (no ROS) in its own process:')
+    print_jitter('wake-ups', times)
 
 
 def main():
@@ -228,8 +264,10 @@ def main():
 
     print('2. controller on its steady-clock timer at 400 Hz for 10 s (inputs at 400 Hz, '
           'telemetry every 4th period = 100 Hz); target: jitter p99 < 10 % of the period')
-    for name, kind in (('LeanExecutor', 'lean'), ('rclpy executor', 'standard')):
-        rate(b, params, name, kind)
+    for _ in range(2):                                 # interleaved with the baseline
+        timer_floor()
+        for name, kind in (('LeanExecutor', 'lean'), ('rclpy executor', 'standard')):
+            rate(b, params, name, kind)
     b.node.destroy_node()
 
     print('3. lockstep Fig. 6, 100 s at 100 Hz')

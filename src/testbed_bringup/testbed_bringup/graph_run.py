@@ -191,6 +191,7 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     """
     import rclpy
     from attitude_control.nodes import topics
+    from attitude_control.nodes.executor import LeanExecutor
     from attitude_control.nodes.runner import make_executor
     workdir = workdir or tempfile.mkdtemp(prefix='testbed_graph_')
     os.makedirs(workdir, exist_ok=True)
@@ -212,6 +213,7 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
         rclpy.init()
     node = rclpy.create_node('testbed_monitor')
     executor = make_executor()
+    batched = isinstance(executor, LeanExecutor)     # it drains every subscription per spin
     executor.add_node(node)
     monitor = Monitor(node, scenario, record=record)
     recorder = None
@@ -245,11 +247,14 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
                                  log_path=os.path.join(workdir, 'plant.log')))
         last_progress, last_t, last_change = 0.0, -1.0, time.monotonic()
         while monitor.next_k <= scenario.simulation.n_steps:
-            # In batches: the monitor's readers are deep (2000 samples), so it wakes every 5 ms
-            # and drains them rather than once per message; on 2 cores that leaves the CPU to
-            # the plant and the controller, whose loop it is.
-            time.sleep(0.005)
-            executor.spin_once(timeout_sec=0.0)
+            if batched:
+                # The monitor's readers are deep (2000 samples): it wakes every 5 ms and drains
+                # them rather than once per message; on 2 cores that leaves the CPU to the plant
+                # and the controller, whose loop it is.
+                time.sleep(0.005)
+                executor.spin_once(timeout_sec=0.0)
+            else:      # rclpy's executor runs one callback per spin_once
+                executor.spin_once(timeout_sec=0.05)
             now = time.monotonic()
             if monitor.t_latest > last_t:
                 last_t, last_change = monitor.t_latest, now

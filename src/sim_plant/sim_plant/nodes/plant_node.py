@@ -232,10 +232,10 @@ class PlantNode(Node):
         wheels = conv.joint_state(snap.stamp_ns, snap.wheel_position_rad,
                                   snap.wheel_velocity_rad_s)
         if self.pub_imu_data is not None and snap.imu_data is not None:
-            self.pub_wheels.publish(wheels)
-            self.pub_imu_data.publish(conv.imu_data(snap.stamp_ns, snap.imu_data,
-                                                    sens.orientation_var,
-                                                    sens.imu_data_gyro_var, sens.accel_var))
+            imu = conv.imu_data(snap.stamp_ns, snap.imu_data, sens.orientation_var,
+                                sens.imu_data_gyro_var, sens.accel_var)
+            self.pub_wheels.publish(wheels)      # both built first: they leave back to back
+            self.pub_imu_data.publish(imu)
             wheels = None
         # (the raw topics are only built when someone listens: ~0.1 ms per period otherwise)
         raw_heard = self.pub_raw.get_subscription_count() > 0
