@@ -180,7 +180,7 @@ def test_estimator_node_tracks_truth_and_reports(peer):
               f'max {max(errs):.3f} deg')
         assert max(errs) < 1.0
         assert wait_for(lambda: peer.diag and peer.diag[-1][0] in (0, 2), 5.0)
-        level, message, vals = [d for d in peer.diag if d[2].get('initialised') == 'True'][-1]
+        level, message, vals = [d for d in peer.diag if d[2].get('initialised') == 'true'][-1]
         est_b = [float(vals[f'gyro_bias_{ax}_dps']) for ax in 'xyz']
         np.testing.assert_allclose(est_b, np.degrees(bias_true), atol=0.2)
         for key in ('nis_accel_mean', 'nis_mag_mean', 'rejected_mag_gate', 'rejected_mag_norm',

@@ -48,3 +48,22 @@ def test_inertia_estimate_layout():
     msg = conv.inertia_estimate(J)
     assert list(msg.data) == [1.0, 0.1, 0.2, 2.0, 0.3, 3.0]
     assert msg.layout.dim[0].label == 'J11,J12,J13,J22,J23,J33'
+
+
+def test_diagnostic_status_values_hand_formatted():
+    """One text form for /diagnostics values in every node of attitude_control and sim_plant."""
+    st = conv.status('x', 2, 'fault', {'armed': True, 'estop': False, 'gain': 1.0 / 3.0,
+                                       'tick': 7, 'fault': 'none'}, hardware_id='hw')
+    assert st.level == b'\x02' and st.name == 'x' and st.hardware_id == 'hw'
+    assert {kv.key: kv.value for kv in st.values} == {
+        'armed': 'true', 'estop': 'false', 'gain': '0.333333333', 'tick': '7', 'fault': 'none'}
+    assert conv.status('x', conv.WARN, 'w', {}).level == b'\x01'
+
+
+def test_plant_diagnostics_use_the_same_form():
+    from sim_plant.nodes import conversions as plant_conv
+    arr = plant_conv.diagnostics('plant', 1, 'lockstep', 'sim', {'finished': True, 't_s': 0.5},
+                                 conv.time_from_s(2.0))
+    (st,) = arr.status
+    assert arr.header.stamp.sec == 2 and st.level == b'\x01'
+    assert {kv.key: kv.value for kv in st.values} == {'finished': 'true', 't_s': '0.5'}

@@ -91,10 +91,22 @@ def reference_fields(msg):
             (a.x, a.y, a.z))
 
 
+def diagnostic_value(value):
+    """A /diagnostics value as text: true/false, floats to 9 significant digits, else str."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return f'{value:.9g}'
+    return str(value)
+
+
 def status(name, level, message, values, hardware_id=''):
-    """diagnostic_msgs/DiagnosticStatus with string key/values."""
-    return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
-                            values=[KeyValue(key=str(k), value=str(v))
+    """diagnostic_msgs/DiagnosticStatus (level OK/WARN/ERROR/STALE or 0..3) of a dict."""
+    if isinstance(level, int):
+        level = bytes([level])
+    return DiagnosticStatus(level=level, name=name, message=str(message),
+                            hardware_id=hardware_id,
+                            values=[KeyValue(key=str(k), value=diagnostic_value(v))
                                     for k, v in values.items()])
 
 

@@ -25,7 +25,7 @@ Run: ``estimator --ros-args --params-file config/estimator.yaml`` (or
 import math
 import sys
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -34,10 +34,10 @@ from sensor_msgs.msg import Imu, MagneticField
 
 from attitude_control import quaternion as qa
 from attitude_control.estimation.mekf import MEKF, MekfParams, REJECTION_KEYS
+from . import conversions as conv
 from .runner import run_node
 
 DEG = math.pi / 180.0
-OK, WARN, ERROR, STALE = b'\x00', b'\x01', b'\x02', b'\x03'
 
 
 def _fr(lo, hi):
@@ -193,7 +193,6 @@ class EstimatorNode(Node):
     def diagnostic_status(self):
         """DiagnosticStatus of the estimator (level, message, key values)."""
         f = self.filter
-        st = DiagnosticStatus(name='estimator: attitude MEKF', hardware_id='gy80')
         b = f.bias_rad_s / DEG
         sig_att = math.degrees(math.sqrt(max(0.0, float(np.trace(f.attitude_covariance_rad2)))))
         sig_b = math.degrees(math.sqrt(max(0.0, float(np.trace(f.P[3:, 3:])))))
@@ -209,29 +208,25 @@ class EstimatorNode(Node):
                 'startup_reference_done': f.startup_done}
         vals.update({f'rejected_{k}': f.counters[k] for k in REJECTION_KEYS})
         vals.update(self.counts)
-        st.values = [KeyValue(key=k, value=(f'{v:.6g}' if isinstance(v, float) else str(v)))
-                     for k, v in vals.items()]
         now = self.get_clock().now()
         if self.last_input_wall is None:
-            st.level, st.message = STALE, 'waiting for imu/data_raw'
+            level, message = conv.STALE, 'waiting for imu/data_raw'
         elif (now - self.last_input_wall).nanoseconds * 1e-9 > self.input_timeout_s:
-            st.level, st.message = ERROR, 'no imu/data_raw'
+            level, message = conv.ERROR, 'no imu/data_raw'
         elif not f.valid:
-            st.level, st.message = WARN, 'initialising (waiting for valid accel + mag)'
+            level, message = conv.WARN, 'initialising (waiting for valid accel + mag)'
         elif f.consecutive_rejections['mag'] > 100:
-            st.level, st.message = WARN, 'magnetometer rejected (disturbed field?)'
+            level, message = conv.WARN, 'magnetometer rejected (disturbed field?)'
         elif f.consecutive_rejections['accel'] > 100:
-            st.level, st.message = WARN, 'accelerometer rejected (dynamic acceleration?)'
+            level, message = conv.WARN, 'accelerometer rejected (dynamic acceleration?)'
         else:
-            st.level, st.message = OK, 'tracking'
-        return st
+            level, message = conv.OK, 'tracking'
+        return conv.status('estimator: attitude MEKF', level, message, vals, hardware_id='gy80')
 
     def publish_diagnostics(self):
         """Publish /diagnostics."""
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [self.diagnostic_status()]
-        self.pub_diag.publish(arr)
+        self.pub_diag.publish(conv.diagnostic_array(self.get_clock().now().to_msg(),
+                                                    [self.diagnostic_status()]))
 
 
 def main(args=None):

@@ -2,13 +2,12 @@
 (field layout of docs/interfaces.md). Floats are copied unchanged, so with noise and
 quantisation off the published values are exactly the plant's state."""
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, MagneticField
 
 from attitude_control import quaternion as Q
-from attitude_control.nodes import topics
+from attitude_control.nodes import conversions as ac_conv, topics
 
 NS_PER_S = 1_000_000_000
 
@@ -98,20 +97,7 @@ def clock(stamp_ns):
     return Clock(clock=time_msg(stamp_ns))
 
 
-def _text(value):
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float):
-        return f'{value:.9g}'
-    return str(value)
-
-
 def diagnostics(name, level, message, hardware_id, values, stamp):
     """diagnostic_msgs/DiagnosticArray with one status (level 0..3, values: dict)."""
-    st = DiagnosticStatus(name=name, level=bytes([int(level)]), message=str(message),
-                          hardware_id=hardware_id)
-    st.values = [KeyValue(key=str(k), value=_text(v)) for k, v in values.items()]
-    arr = DiagnosticArray()
-    arr.header.stamp = stamp
-    arr.status = [st]
-    return arr
+    return ac_conv.diagnostic_array(stamp, [ac_conv.status(name, int(level), message, values,
+                                                           hardware_id)])
