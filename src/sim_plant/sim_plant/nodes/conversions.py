@@ -1,6 +1,8 @@
 """Plant core values -> ROS messages: the one place where the plant's messages are built
 (field layout of docs/interfaces.md). Floats are copied unchanged, so with noise and
 quantisation off the published values are exactly the plant's state."""
+import array
+
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -10,6 +12,13 @@ from attitude_control import quaternion as Q
 from attitude_control.nodes import conversions as ac_conv, topics
 
 NS_PER_S = 1_000_000_000
+
+
+def parameter_value(value):
+    """A ROS parameter value as plain Python (rclpy gives array.array for numeric arrays)."""
+    if isinstance(value, (array.array, tuple)):
+        return list(value)
+    return value
 
 
 def time_msg(stamp_ns):

@@ -30,7 +30,6 @@ Run: ``plant --ros-args --params-file config/sim_plant.yaml`` (or
 ``python -m sim_plant.nodes.plant_node ...``). A bad parameter stops the node at start with
 one error naming it and exit code 2.
 """
-import array
 import sys
 import time
 
@@ -58,15 +57,6 @@ NODE_NAME = 'sim_plant'
 OWN_PREFIXES = ('plant.', 'initial.', 'disturbance.', 'sensors.', 'lockstep.')
 CLOCK_QOS = QoSProfile(depth=10)          # reliable: reaches best-effort TimeSource readers too
 LOCKSTEP_POLL_S = 0.02
-
-
-def _plain(value):
-    """Parameter value as plain Python (rclpy gives array.array for numeric arrays)."""
-    if isinstance(value, array.array):
-        return value.tolist()
-    if isinstance(value, tuple):
-        return list(value)
-    return value
 
 
 def _descriptor(name, p, final):
@@ -141,7 +131,7 @@ class PlantNode(Node):
                 self.declare_parameter(name, p.default, _descriptor(name, p, final=False))
             except ParameterException as exc:
                 raise ConfigError(f'{ros_params.SOURCE}: {name}: {exc}') from None
-            values[name] = _plain(self.get_parameter(name).value)
+            values[name] = conv.parameter_value(self.get_parameter(name).value)
         cfg = ros_params.load(values)
         for name, p in ros_params.PARAMETERS.items():
             try:
@@ -155,7 +145,7 @@ class PlantNode(Node):
             if prm.name == 'command_timeout_s':
                 try:
                     self.rt.command_timeout_s = ros_params.check_command_timeout(
-                        _plain(prm.value))
+                        conv.parameter_value(prm.value))
                 except ConfigError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)

@@ -29,7 +29,6 @@ Fault injection (std_srvs services, private names):
   times the true counts;
 * ``~/stuck_sensor`` SetBool: ``fault.stuck_sensor`` (gyro, accel or mag) freezes / recovers.
 """
-import array
 import os
 import sys
 import time
@@ -81,15 +80,7 @@ OWN_PARAMETERS = {
     'fault.encoder_spike_factor': (100.0, 'count multiplier of encoder_spike'),
     'fault.stuck_sensor': ('gyro', 'sensor frozen by stuck_sensor: gyro, accel or mag'),
 }
-SIM_NAMES = [n for n in ros_params.PARAMETERS]
-
-
-def _plain(value):
-    if isinstance(value, array.array):
-        return value.tolist()
-    if isinstance(value, tuple):
-        return list(value)
-    return value
+SIM_NAMES = list(ros_params.PARAMETERS)
 
 
 class EmulatedHardwareNode(Node):
@@ -103,12 +94,12 @@ class EmulatedHardwareNode(Node):
             p = ros_params.PARAMETERS[name]
             self.declare_parameter(name, p.default, ParameterDescriptor(
                 name=name, description=p.description, dynamic_typing=True, read_only=True))
-            values[name] = _plain(self.get_parameter(name).value)
+            values[name] = conv.parameter_value(self.get_parameter(name).value)
         for name, (default, text) in OWN_PARAMETERS.items():
             self.declare_parameter(name, default, ParameterDescriptor(
                 name=name, description=text, read_only=True))
         self.cfg = ros_params.load(values)
-        p = {name: _plain(self.get_parameter(name).value) for name in OWN_PARAMETERS}
+        p = {name: conv.parameter_value(self.get_parameter(name).value) for name in OWN_PARAMETERS}
         self.prm = p
         files = [f for f in p['driver_params_files'] if f]
         saber = hil_bridge.node_params(files, hil_bridge.SABERTOOTH_NODE,
