@@ -48,6 +48,7 @@ class Monitor:
         from attitude_control.nodes import topics
         from attitude_control.nodes.conversions import reference_fields, stamp_to_s
         self._stamp = stamp_to_s
+        self._wheel_names = topics.WHEEL_NAMES
         self._ref_fields = reference_fields
         deep_rel = QoSProfile(depth=2000, history=HistoryPolicy.KEEP_LAST,
                               reliability=ReliabilityPolicy.RELIABLE)
@@ -71,10 +72,11 @@ class Monitor:
         self._sub_ref = node.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE,
                                                  self.on_ref, deep_rel)
         self._sub_volt = node.create_subscription(Vector3Stamped, topics.VOLTAGE_TELEMETRY,
-                                                  self.on_volt, deep_rel)
+                                                  self._vector_into('e_a'), deep_rel)
         node.create_subscription(JointState, topics.WHEELS_STATE, self.on_wheels, deep_be)
         if record:      # only the plots need these
-            node.create_subscription(Vector3Stamped, topics.SLIDING, self.on_s, deep_rel)
+            node.create_subscription(Vector3Stamped, topics.SLIDING, self._vector_into('s'),
+                                     deep_rel)
             node.create_subscription(Float64MultiArray, topics.INERTIA_ESTIMATE, self.on_J,
                                      deep_rel)
             node.create_subscription(Vector3Stamped, topics.DISTURBANCE_ESTIMATE, self.on_tau,
@@ -110,26 +112,21 @@ class Monitor:
             tick.q_d = self._ref_fields(msg)[1]
             self._flush()
 
-    def on_volt(self, msg):
-        tick = self._tick(msg.header.stamp, 'e_a')
-        if tick is not None:
-            v = msg.vector
-            tick.e_a = np.array([v.x, v.y, v.z])
-            self._flush()
-
-    def on_s(self, msg):
-        tick = self._tick(msg.header.stamp, 's')
-        if tick is not None:
-            v = msg.vector
-            tick.s = np.array([v.x, v.y, v.z])
-            self._flush()
+    def _vector_into(self, field):
+        """Callback storing a Vector3Stamped's vector as ``field`` of its period's tick."""
+        def on_vector(msg):
+            tick = self._tick(msg.header.stamp, field)
+            if tick is not None:
+                v = msg.vector
+                setattr(tick, field, np.array([v.x, v.y, v.z]))
+                self._flush()
+        return on_vector
 
     def on_wheels(self, msg):
         tick = self._tick(msg.header.stamp, 'Omega')
         if tick is not None:
             index = {n: i for i, n in enumerate(msg.name)}
-            tick.Omega = np.array([msg.velocity[index[n]] for n in
-                                   ('wheel_x', 'wheel_y', 'wheel_z')])
+            tick.Omega = np.array([msg.velocity[index[n]] for n in self._wheel_names])
             self._flush()
 
     def on_J(self, msg):
