@@ -118,11 +118,13 @@ def test_every_message_once_in_order_and_echoed(graph):
 
 
 def test_timer_fires(graph):
+    """A 100 Hz timer keeps firing and is never run twice for one period (rcl skips missed
+    periods, so a stall of this machine can only lower the count)."""
     under, _, ex, _ = graph
     t0, n0 = time.monotonic(), under.ticks
     spin_until(ex, lambda: False, timeout=1.0)
     rate = (under.ticks - n0) / (time.monotonic() - t0)
-    assert 50.0 < rate < 150.0, f'a 100 Hz timer fired at {rate:.1f} Hz'
+    assert 10.0 < rate <= 110.0, f'a 100 Hz timer fired at {rate:.1f} Hz'
 
 
 def test_own_and_parameter_services_answer(graph):

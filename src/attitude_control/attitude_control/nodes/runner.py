@@ -38,17 +38,15 @@ def _note_signal(signum, frame):   # noqa: ARG001 - signal handler signature
 
 
 def tune_process_for_latency():
-    """Two process-wide settings for the control loops, applied before rclpy.init.
+    """Linux timer slack 1 ns (prctl PR_SET_TIMERSLACK), applied before rclpy.init so the
+    threads DDS starts inherit it.
 
-    * Linux timer slack 1 ns (prctl PR_SET_TIMERSLACK; inherited by the threads DDS starts):
-      the default 50 us slack delays every timed wait -- a timer's wake-up, a wait with a
-      timeout -- by up to 50 us. Measured here: an rcl wait that times out at once takes 90 us
-      with the default slack and 28 us with 1 ns.
-    * ``freeze_startup_objects()`` is called once the node is built (see there).
-    Harmless where unsupported (no prctl: nothing happens).
+    The default 50 us slack delays every timed wait -- a timer's wake-up, a wait with a
+    timeout -- by up to 50 us. Measured here: an rcl wait that times out at once takes 90 us
+    with the default slack and 28 us with 1 ns. Where prctl does not exist nothing happens.
     """
     try:
-        ctypes.CDLL(None, use_errno=True).prctl(29, 1, 0, 0, 0)     # PR_SET_TIMERSLACK = 29
+        ctypes.CDLL(None).prctl(29, 1, 0, 0, 0)     # PR_SET_TIMERSLACK = 29
     except (OSError, AttributeError):
         pass
 
