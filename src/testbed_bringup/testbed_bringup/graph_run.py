@@ -2,40 +2,24 @@
 processes over DDS in lockstep, observed by a monitor node in this process that computes the
 same metrics as the in-process runner (:mod:`.metrics`) from the ground truth and the reference.
 """
-from dataclasses import dataclass
 import math
 import os
 import sys
 import tempfile
 import time
 
-import numpy as np
-
-from attitude_control import quaternion as Q
-from attitude_control.error_kinematics import euler_errors_321
 from .graph import config_dir
 from .graph_params import controller_params, plant_params, write_params_file
-from .metrics import MetricsAccumulator
 from .processes import NodeProcess
-from .recorder import DecimatingRecorder
-from .runner import CHANNELS, RunResult
+from .runner import RunResult
+from .tick_join import TickJoiner
 
 
 class GraphError(RuntimeError):
     """The graph did not run to the end (a node died, or no progress)."""
 
 
-@dataclass
-class _Tick:
-    q: np.ndarray = None
-    omega: np.ndarray = None
-    q_d: np.ndarray = None
-    e_a: np.ndarray = None
-    Omega: np.ndarray = None
-    s: np.ndarray = None
-
-
-class Monitor:
+class Monitor(TickJoiner):
     """Subscribes to ground truth, reference, voltages and wheel states; joins them by stamp."""
 
     def __init__(self, node, scenario, record=True):
@@ -46,28 +30,13 @@ class Monitor:
         from std_msgs.msg import Float64MultiArray
         from trajectory_msgs.msg import MultiDOFJointTrajectory
         from attitude_control.nodes import topics
-        from attitude_control.nodes.conversions import reference_fields, stamp_to_s
-        self._stamp = stamp_to_s
-        self._wheel_names = topics.WHEEL_NAMES
-        self._ref_fields = reference_fields
+        super().__init__(scenario.simulation.period_s, scenario.simulation.transient_s,
+                         scenario.plant.e_max, record)
+        self.sc = scenario
         deep_rel = QoSProfile(depth=2000, history=HistoryPolicy.KEEP_LAST,
                               reliability=ReliabilityPolicy.RELIABLE)
         deep_be = QoSProfile(depth=2000, history=HistoryPolicy.KEEP_LAST,
                              reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.sc = scenario
-        self.required = _REQUIRED + (('s',) if record else ())   # plots show |s| too
-        self.period = scenario.simulation.period_s
-        self.metrics = MetricsAccumulator(scenario.simulation.transient_s, scenario.plant.e_max)
-        self.rec = DecimatingRecorder(CHANNELS) if record else None
-        self.pending = {}
-        self.seen = {}
-        self.skipped = 0
-        self.wheels_lost = 0
-        self.next_k = 0
-        self.t_latest = -1.0
-        self.wall_first = self.wall_last = None     # perf_counter at the first, last truth
-        self.J_hat = np.full(6, np.nan)
-        self.tau_hat = np.full(3, np.nan)
         node.create_subscription(Odometry, topics.GROUND_TRUTH, self.on_truth, deep_rel)
         self._sub_ref = node.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE,
                                                  self.on_ref, deep_rel)
@@ -87,104 +56,34 @@ class Monitor:
         return self._sub_ref.get_publisher_count() >= 1 and \
             self._sub_volt.get_publisher_count() >= 1
 
-    def _tick(self, stamp, field):
-        k = int(round(self._stamp(stamp) / self.period))
-        self.seen[field] = max(self.seen.get(field, -1), k)
-        if k < self.next_k:
-            return None
-        return self.pending.setdefault(k, _Tick())
 
-    def on_truth(self, msg):
-        self.wall_last = time.perf_counter()
-        if self.wall_first is None:
-            self.wall_first = self.wall_last
-        tick = self._tick(msg.header.stamp, 'q')
-        if tick is not None:
-            o, w = msg.pose.pose.orientation, msg.twist.twist.angular
-            tick.q = Q.from_xyzw(o.x, o.y, o.z, o.w)
-            tick.omega = np.array([w.x, w.y, w.z])
-            self.t_latest = max(self.t_latest, self._stamp(msg.header.stamp))
-            self._flush()
-
-    def on_ref(self, msg):
-        tick = self._tick(msg.header.stamp, 'q_d')
-        if tick is not None:
-            tick.q_d = self._ref_fields(msg)[1]
-            self._flush()
-
-    def _vector_into(self, field):
-        """Callback storing a Vector3Stamped's vector as ``field`` of its period's tick."""
-        def on_vector(msg):
-            tick = self._tick(msg.header.stamp, field)
-            if tick is not None:
-                v = msg.vector
-                setattr(tick, field, np.array([v.x, v.y, v.z]))
-                self._flush()
-        return on_vector
-
-    def on_wheels(self, msg):
-        tick = self._tick(msg.header.stamp, 'Omega')
-        if tick is not None:
-            index = {n: i for i, n in enumerate(msg.name)}
-            tick.Omega = np.array([msg.velocity[index[n]] for n in self._wheel_names])
-            self._flush()
-
-    def on_J(self, msg):
-        self.J_hat = np.array(msg.data)
-
-    def on_tau(self, msg):
-        v = msg.vector
-        self.tau_hat = np.array([v.x, v.y, v.z])
-
-    def _flush(self):
-        """Feed complete ticks to the metrics, in order.
-
-        Each topic arrives in stamp order, so a tick still missing a field once that topic has
-        delivered a later stamp will never complete (a best-effort sample was lost): it is
-        skipped and counted.
-        """
-        while True:
-            tick = self.pending.get(self.next_k)
-            if tick is None:
-                return
-            missing = [f for f in self.required if getattr(tick, f) is None]
-            if missing:
-                if all(self.seen.get(f, -1) > self.next_k for f in missing):
-                    del self.pending[self.next_k]
-                    self.skipped += 1
-                    self.next_k += 1
-                    continue
-                return
-            del self.pending[self.next_k]
-            t = self.next_k * self.period
-            self.next_k += 1
-            err = euler_errors_321(tick.q, tick.q_d)
-            angle = Q.error_angle(Q.qmul(tick.q, Q.conj(tick.q_d)))
-            Omega = tick.Omega if tick.Omega is not None else np.full(3, np.nan)
-            self.metrics.add(t, err, angle, tick.e_a, Omega)
-            if tick.Omega is None:
-                self.wheels_lost += 1
-            if self.rec is not None:
-                self.rec.add(t=t, q=tick.q, q_d=tick.q_d, euler_err=err, omega=tick.omega,
-                             Omega=Omega, e_a=tick.e_a,
-                             s=tick.s if tick.s is not None else np.full(3, np.nan),
-                             J_hat=self.J_hat, tau_hat=self.tau_hat, tau_d=np.full(3, np.nan),
-                             error_angle=angle)
-
-
-_REQUIRED = ('q', 'q_d', 'e_a')    # wheels/state is best effort: a lost one leaves Omega NaN
+def bag_custom_data(scenario, cparams, noise, seed):
+    """metadata.yaml custom data of a graph run's bag: the controller's parameters (so the bag
+    replays on its own, :mod:`.bags.replay`), the time mode and what the evaluator needs."""
+    import yaml
+    return {'testbed.controller_params': yaml.safe_dump(cparams, default_flow_style=None),
+            'testbed.time_mode': 'lockstep',
+            'testbed.scenario': scenario.name,
+            'testbed.period_s': repr(scenario.simulation.period_s),
+            'testbed.transient_s': repr(scenario.simulation.transient_s),
+            'testbed.e_max_V': repr(scenario.plant.e_max),
+            'testbed.sensors': 'gy80' if noise else 'ideal',
+            'testbed.seed': str(seed)}
 
 
 def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress=True,
               stall_timeout_s=60.0, controller_overrides=None, plant_overrides=None,
-              estimator=False, imu_rate_hz=200.0, bag_path=None):
+              estimator=False, imu_rate_hz=200.0, bag_path=None, bag_storage='mcap',
+              bag_topics=None):
     """Run ``scenario`` on the graph (lockstep); returns a :class:`~.runner.RunResult`.
 
     ``noise`` turns on the GY-80 model (noise, bias, quantisation) and encoder quantisation in
     the plant node. ``estimator`` runs the attitude estimator on the plant's raw IMU topics
     (sampled at ``imu_rate_hz``) instead of the plant's truth-based imu/data. Node logs go to
-    ``workdir`` (a temporary folder by default). ``bag_path`` records the graph's topics into a
-    rosbag2 (MCAP) bag there (:mod:`.bag`).
+    ``workdir`` (a temporary folder by default). ``bag_path`` records the whole topic contract
+    (or ``bag_topics``) into a rosbag2 bag there (:class:`~.nodes.bag_recorder.BagRecorder`,
+    ``bag_storage`` 'mcap' or 'sqlite3'), with what a replay and an evaluation need in its
+    custom data (:func:`bag_custom_data`).
     """
     import rclpy
     from attitude_control.nodes import topics
@@ -215,8 +114,9 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     monitor = Monitor(node, scenario, record=record)
     recorder = None
     if bag_path is not None:
-        from .bag import BagRecorder
-        recorder = BagRecorder(node, bag_path)
+        from .nodes.bag_recorder import BagRecorder
+        recorder = BagRecorder(node, bag_path, topics=bag_topics, storage=bag_storage,
+                               custom_data=bag_custom_data(scenario, cparams, noise, seed))
     procs = []
     duration = scenario.simulation.duration_s
     t_wall0 = time.perf_counter()

@@ -12,6 +12,7 @@ scenario command, the JSON and the path of its plots.
 import argparse
 import json
 import os
+import shutil
 import sys
 
 from attitude_control.validation import ConfigError
@@ -36,8 +37,12 @@ def main(argv=None):
                          'of taking imu/data from the simulator')
     ap.add_argument('--out', default='out/main', help='output folder')
     ap.add_argument('--no-plots', action='store_true')
-    ap.add_argument('--bag', metavar='DIR', help='record the run into a rosbag2 (MCAP) bag; DIR '
-                    'must not exist (replay on the lab PC with ros2 bag play DIR)')
+    ap.add_argument('--bag', metavar='DIR',
+                    help='the rosbag2 bag the run is recorded into (default: OUT/bag, replaced '
+                         'if it is the bag of an earlier run); play it with testbed-play or, on '
+                         'the lab PC, ros2 bag play DIR; evaluate it with testbed-evaluate DIR')
+    ap.add_argument('--bag-storage', choices=('mcap', 'sqlite3'), default='mcap')
+    ap.add_argument('--no-bag', action='store_true', help='do not record a bag')
     args = ap.parse_args(argv)
     try:
         sc = load_scenario(args.scenario)
@@ -45,6 +50,14 @@ def main(argv=None):
         print(f'error: {exc}', file=sys.stderr)
         return 2
     os.makedirs(args.out, exist_ok=True)
+    bag = None if args.no_bag else (args.bag or os.path.join(args.out, 'bag'))
+    if bag and os.path.exists(bag):
+        if args.bag is None and os.path.exists(os.path.join(bag, 'metadata.yaml')):
+            shutil.rmtree(bag)                     # the default bag of an earlier run
+        else:
+            print(f'error: {bag} exists already (a bag is never overwritten: choose another '
+                  f'--bag)', file=sys.stderr)
+            return 2
     noise = not args.ideal_sensors
     print(f'[graph] {sc.name}: {sc.description}; plant and controller nodes over DDS, '
           f'lockstep, {"GY-80 and encoder models" if noise else "ideal sensors"}'
@@ -53,7 +66,7 @@ def main(argv=None):
     try:
         res = run_graph(sc, workdir=os.path.join(args.out, 'logs'), noise=noise,
                         seed=args.seed, record=not args.no_plots, estimator=args.estimator,
-                        bag_path=args.bag)
+                        bag_path=bag, bag_storage=args.bag_storage)
     except (GraphError, ConfigError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 1
@@ -71,7 +84,7 @@ def main(argv=None):
     print(f'\n{res.steps} periods over DDS in {res.wall_s:.1f} s wall, '
           f'{sc.simulation.duration_s / res.wall_s:.1f}x real time')
     print(f'JSON: {path}' + ('' if args.no_plots else f'\nplots: {rec["plot"]}')
-          + (f'\nbag: {args.bag}' if args.bag else ''))
+          + (f'\nbag: {bag}' if bag else ''))
     return 0 if res.metrics['finite'] else 1
 
 

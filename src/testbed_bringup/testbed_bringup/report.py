@@ -23,3 +23,15 @@ def table(rows):
                  f'(T = {rows[0][1]["transient_s"]:g} s); <1deg / <0.1deg: time after which '
                  f'the error stays below.' if rows else '')
     return '\n'.join(lines)
+
+
+def table1(rows):
+    """The paper's Table 1 layout: one line per run, RMS Euler-angle error after the transient
+    per axis (degrees), side by side."""
+    head = f'{"run":40s} {"roll":>8s} {"pitch":>8s} {"yaw":>8s}'
+    lines = ['RMS error for t >= T, degrees (Table 1)', head, '-' * len(head)]
+    for name, m in rows:
+        a = m['axes']
+        lines.append(f'{name[:40]:40s} ' + ' '.join(f'{a[x]["rms_after_transient_deg"]:8.4f}'
+                                                    for x in AXES))
+    return '\n'.join(lines)

@@ -37,6 +37,15 @@ def _note_signal(signum, frame):   # noqa: ARG001 - signal handler signature
     _signalled.set()
 
 
+def note_signals():
+    """Install the note-only SIGINT/SIGTERM handlers (call before rclpy.init); returns the
+    event they set, for tools that run their own loop instead of :func:`run_node`."""
+    _signalled.clear()
+    signal.signal(signal.SIGINT, _note_signal)
+    signal.signal(signal.SIGTERM, _note_signal)
+    return _signalled
+
+
 def tune_process_for_latency():
     """Linux timer slack 1 ns (prctl PR_SET_TIMERSLACK), applied before rclpy.init so the
     threads DDS starts inherit it.
@@ -81,10 +90,8 @@ def run_node(factory, args=None, name='node'):
     rclpy.init installs the SIGINT and SIGTERM handlers (both shut the context down, so spin
     returns and the node's ``shutdown()`` runs).
     """
-    _signalled.clear()
     tune_process_for_latency()
-    signal.signal(signal.SIGINT, _note_signal)
-    signal.signal(signal.SIGTERM, _note_signal)
+    note_signals()
     try:
         rclpy.init(args=args)
     except Exception as exc:  # noqa: B902 - e.g. an unreadable params file: one line, exit 2

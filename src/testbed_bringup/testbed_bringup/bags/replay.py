@@ -1,0 +1,181 @@
+"""Replay a bag's controller inputs through the controller core, deterministically (no DDS).
+
+The bag's ``imu/data``, ``wheels/state`` and ``estop`` messages go, in their recorded order,
+through the controller node's own input handling (:class:`attitude_control.controller_inputs.
+ControllerInputs`) into a :class:`~attitude_control.runtime.ControllerRuntime` built from the
+node's parameters (:mod:`attitude_control.controller_params`); in simulated time a step runs
+whenever the node would run one. The commands the node would have published, in order, are
+compared with the bag's ``wheels/voltage_cmd``, which is in publication order too (one reliable
+publisher). Recorded commands after the last computed one must be 0 V: the node sends 0 V when
+it shuts down.
+
+Bags recorded by the graph runs here carry the controller's parameters in metadata.yaml
+(custom data ``testbed.controller_params``), so a replay needs nothing but the bag; other bags
+need the parameter file. Only simulated-time (lockstep) runs replay deterministically: a node on
+the steady clock steps on a timer whose instants the bag does not hold.
+"""
+from dataclasses import dataclass
+import time
+
+import numpy as np
+import yaml
+
+from attitude_control.controller_inputs import ControllerInputs
+from attitude_control.controller_params import build_runtime, parameter_values
+from attitude_control.runtime import finite_or_zero
+from . import cdr_fields
+from .contract import resolve
+from .reader import BagError
+
+PARAMS_KEY = 'testbed.controller_params'
+TIME_MODE_KEY = 'testbed.time_mode'
+WHEEL_NAMES = ('wheel_x', 'wheel_y', 'wheel_z')
+
+
+class ReplayError(BagError):
+    """The bag cannot be replayed (no parameters, not a simulated-time run, ...)."""
+
+
+@dataclass
+class ReplayResult:
+    """Computed vs recorded commands (V, rows in wheel order x, y, z)."""
+
+    computed: np.ndarray          # every command the node would have published, in order
+    recorded: np.ndarray          # the bag's wheels/voltage_cmd, in order
+    step_times_s: np.ndarray      # control time of each computed step
+    compared: int                 # pairs compared
+    max_abs_diff_V: float         # over the compared pairs
+    first_diff_index: int         # first pair differing by more than the tolerance, or -1
+    trailing_zero: int            # recorded commands after the last computed one, all 0 V
+    unmatched_recorded: int       # recorded commands after the last computed one, not 0 V
+    unmatched_computed: int       # computed commands the bag does not have
+    rejected: dict                # input -> count rejected by the node's checks
+    wall_s: float = 0.0
+    tolerance_V: float = 1e-9
+
+    @property
+    def ok(self):
+        return (self.compared > 0 and self.first_diff_index < 0 and self.unmatched_recorded == 0
+                and self.unmatched_computed == 0)
+
+    def summary(self):
+        return (f'{self.compared} commands compared, max |dV| = {self.max_abs_diff_V:.3g} V '
+                f'(tolerance {self.tolerance_V:g} V), '
+                + (f'first difference at command {self.first_diff_index}, ' if
+                   self.first_diff_index >= 0 else '')
+                + f'{self.trailing_zero} shutdown 0 V, {self.unmatched_recorded} recorded and '
+                f'{self.unmatched_computed} computed without a partner; '
+                f'{len(self.step_times_s)} steps in {self.wall_s:.3f} s wall')
+
+
+def bag_parameters(bag):
+    """The controller parameters recorded in a bag's metadata (flat dict), or None."""
+    text = bag.custom_data.get(PARAMS_KEY)
+    if text is None:
+        return None
+    try:
+        values = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ReplayError(bag.path, f'custom data {PARAMS_KEY} does not parse: {exc}') from exc
+    if not isinstance(values, dict):
+        raise ReplayError(bag.path, f'custom data {PARAMS_KEY} is not a mapping')
+    return values
+
+
+def load_parameter_file(path, node='attitude_controller'):
+    """Flat parameters of ``node`` from a ROS 2 parameter file (``node: ros__parameters:``)."""
+    with open(path, encoding='utf-8') as f:
+        doc = yaml.safe_load(f) or {}
+    for key in (node, f'/{node}', '/**', '**'):
+        if isinstance(doc.get(key), dict) and 'ros__parameters' in doc[key]:
+            return _flatten(doc[key]['ros__parameters'])
+    raise ReplayError(path, f'no {node}: ros__parameters section')
+
+
+def _flatten(d, prefix=''):
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f'{prefix}{k}.'))
+        else:
+            out[f'{prefix}{k}'] = v
+    return out
+
+
+def replay(bag, params=None, overrides=None, namespace='', tolerance_V=1e-9):
+    """Replay ``bag`` (an opened :class:`~.reader.Bag`) through the controller core.
+
+    Args:
+        params: flat controller parameters; default: the bag's recorded ones.
+        overrides: parameters changed on top (e.g. a gain, to see a regression fail).
+        namespace: the testbed's namespace in the bag (topics under it).
+        tolerance_V: what counts as a difference.
+    """
+    given = params if params is not None else bag_parameters(bag)
+    if given is None:
+        raise ReplayError(bag.path, f'the bag has no recorded controller parameters '
+                                    f'(custom data {PARAMS_KEY}): give a parameter file')
+    mode = bag.custom_data.get(TIME_MODE_KEY, 'lockstep')
+    if mode != 'lockstep':
+        raise ReplayError(bag.path, f'recorded in {mode} time: only simulated-time (lockstep) '
+                                    f'runs replay deterministically')
+    values = parameter_values({**given, **(overrides or {})}, source=f'{bag.path}')
+    runtime, _ = build_runtime(values, source=f'{bag.path} parameters')
+    inputs = ControllerInputs(runtime, values['imu_frame_ids'],
+                              values['quaternion_norm_tolerance'], WHEEL_NAMES)
+    imu_t, wheels_t = resolve('imu/data', namespace), resolve('wheels/state', namespace)
+    cmd_t, estop_t = resolve('wheels/voltage_cmd', namespace), resolve('estop', namespace)
+    bag.require([imu_t, wheels_t, cmd_t])
+    for topic, msgtype in ((imu_t, 'sensor_msgs/msg/Imu'),
+                           (wheels_t, 'sensor_msgs/msg/JointState'),
+                           (cmd_t, 'std_msgs/msg/Float64MultiArray')):
+        if bag.topics[topic].msgtype != msgtype:
+            raise ReplayError(bag.path, f'{topic} is {bag.topics[topic].msgtype}, not {msgtype}')
+    wanted = [imu_t, wheels_t, cmd_t] + ([estop_t] if estop_t in bag.topics else [])
+    computed, recorded, steps = [], [], []
+    last_cmd = None
+    rejected = {}
+    t_wall = time.perf_counter()
+    # serialized messages, the needed fields read straight from the CDR (cdr_fields: 5-10x
+    # faster than decoding whole messages); the e-stop's Bool decoded as usual
+    for topic, t_ns, raw in bag.messages(wanted, decode=False):
+        try:
+            if topic == cmd_t:
+                recorded.append(cdr_fields.float64_array_data(raw))
+                continue
+            if topic == imu_t:
+                stamp, frame, xyzw, omega = cdr_fields.imu_fields(raw)
+                problem = inputs.imu(stamp, frame, xyzw, omega, stamp)
+            elif topic == wheels_t:
+                stamp, names, velocity = cdr_fields.joint_state_fields(raw)
+                problem = inputs.wheels(stamp, names, velocity, stamp)
+            else:
+                active = bool(bag.typestore.deserialize_cdr(raw, 'std_msgs/msg/Bool').data)
+                runtime.set_estop(active)
+                if active:
+                    computed.append([0.0, 0.0, 0.0])
+                continue
+        except cdr_fields.CdrError as exc:
+            raise ReplayError(bag.path, f'{topic} message at {t_ns} ns: {exc}') from exc
+        if problem:
+            rejected[topic] = rejected.get(topic, 0) + 1
+            continue
+        action, t = inputs.sim_action()
+        if action == 'step':
+            inputs.ticked(t)
+            last_cmd = finite_or_zero(runtime.step(t).e_a)
+            computed.append(last_cmd)
+            steps.append(t)
+        elif action == 'resend' and last_cmd:
+            computed.append(last_cmd)
+    wall = time.perf_counter() - t_wall
+    C = np.array(computed, dtype=float).reshape(-1, 3)
+    R = np.array([np.asarray(r, dtype=float) for r in recorded]).reshape(-1, 3)
+    n = min(len(C), len(R))
+    diff = np.abs(C[:n] - R[:n]).max(axis=1) if n else np.zeros(0)
+    bad = np.flatnonzero(diff > tolerance_V)
+    extra = R[n:]
+    zero = int(np.sum(np.all(extra == 0.0, axis=1))) if len(extra) else 0
+    return ReplayResult(C, R, np.array(steps), n, float(diff.max()) if n else float('nan'),
+                        int(bad[0]) if bad.size else -1, zero, len(extra) - zero,
+                        max(len(C) - len(R), 0), rejected, wall, tolerance_V)

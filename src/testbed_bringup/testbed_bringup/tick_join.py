@@ -1,0 +1,159 @@
+"""Join a run's per-period messages by stamp and feed the tracking metrics (:mod:`.metrics`),
+free of ROS: the graph runner's monitor node (:mod:`.graph_run`) feeds it live messages, the bag
+evaluator (:mod:`.bags.evaluate`) a bag's decoded ones; both give the metrics the in-process
+runner gives.
+
+Each period k (stamp k * period) needs the attitude (``attitude/ground_truth``, or ``imu/data``
+for runs without a ground truth), the reference and the voltage (``controller/voltage``);
+``wheels/state``, the sliding variable and the estimates are added where present.
+"""
+from dataclasses import dataclass
+import time
+
+import numpy as np
+
+from attitude_control import quaternion as Q
+from attitude_control.error_kinematics import euler_errors_321
+from .metrics import MetricsAccumulator
+from .recorder import DecimatingRecorder
+from .runner import CHANNELS
+
+WHEEL_NAMES = ('wheel_x', 'wheel_y', 'wheel_z')
+
+
+def stamp_s(stamp):
+    """Seconds of a builtin_interfaces/Time (an rclpy or a rosbags message)."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+_REQUIRED = ('q', 'q_d', 'e_a')    # wheels/state is best effort: a lost one leaves Omega NaN
+
+
+@dataclass
+class _Tick:
+    q: np.ndarray = None
+    omega: np.ndarray = None
+    q_d: np.ndarray = None
+    e_a: np.ndarray = None
+    Omega: np.ndarray = None
+    s: np.ndarray = None
+
+
+class TickJoiner:
+    """Per-period join of a run's messages; :attr:`metrics` accumulates complete periods.
+
+    Args:
+        period_s: control period (stamps are multiples of it).
+        transient_s, e_max_V: for :class:`~.metrics.MetricsAccumulator`.
+        record: also keep the decimated history for plots (then |s| is required too).
+    """
+
+    def __init__(self, period_s, transient_s, e_max_V, record=True):
+        self.required = _REQUIRED + (('s',) if record else ())   # plots show |s| too
+        self.period = period_s
+        self.metrics = MetricsAccumulator(transient_s, e_max_V)
+        self.rec = DecimatingRecorder(CHANNELS) if record else None
+        self.pending = {}
+        self.seen = {}
+        self.skipped = 0
+        self.wheels_lost = 0
+        self.next_k = 0
+        self.t_latest = -1.0
+        self.wall_first = self.wall_last = None     # perf_counter at the first, last truth
+        self.J_hat = np.full(6, np.nan)
+        self.tau_hat = np.full(3, np.nan)
+
+    def _tick(self, stamp, field):
+        k = int(round(stamp_s(stamp) / self.period))
+        self.seen[field] = max(self.seen.get(field, -1), k)
+        if k < self.next_k:
+            return None
+        return self.pending.setdefault(k, _Tick())
+
+    def on_truth(self, msg):
+        self.wall_last = time.perf_counter()
+        if self.wall_first is None:
+            self.wall_first = self.wall_last
+        tick = self._tick(msg.header.stamp, 'q')
+        if tick is not None:
+            o, w = msg.pose.pose.orientation, msg.twist.twist.angular
+            tick.q = Q.from_xyzw(o.x, o.y, o.z, o.w)
+            tick.omega = np.array([w.x, w.y, w.z])
+            self.t_latest = max(self.t_latest, stamp_s(msg.header.stamp))
+            self._flush()
+
+    def on_imu(self, msg):
+        """imu/data as the attitude, for runs without a ground truth (the hardware)."""
+        tick = self._tick(msg.header.stamp, 'q')
+        if tick is not None:
+            o, w = msg.orientation, msg.angular_velocity
+            tick.q = Q.from_xyzw(o.x, o.y, o.z, o.w)
+            tick.omega = np.array([w.x, w.y, w.z])
+            self.t_latest = max(self.t_latest, stamp_s(msg.header.stamp))
+            self._flush()
+
+    def on_ref(self, msg):
+        tick = self._tick(msg.header.stamp, 'q_d')
+        if tick is not None:
+            r = msg.points[0].transforms[0].rotation
+            tick.q_d = Q.from_xyzw(r.x, r.y, r.z, r.w)
+            self._flush()
+
+    def _vector_into(self, field):
+        """Callback storing a Vector3Stamped's vector as ``field`` of its period's tick."""
+        def on_vector(msg):
+            tick = self._tick(msg.header.stamp, field)
+            if tick is not None:
+                v = msg.vector
+                setattr(tick, field, np.array([v.x, v.y, v.z]))
+                self._flush()
+        return on_vector
+
+    def on_wheels(self, msg):
+        tick = self._tick(msg.header.stamp, 'Omega')
+        if tick is not None:
+            index = {n: i for i, n in enumerate(msg.name)}
+            tick.Omega = np.array([msg.velocity[index[n]] for n in WHEEL_NAMES])
+            self._flush()
+
+    def on_J(self, msg):
+        self.J_hat = np.array(msg.data)
+
+    def on_tau(self, msg):
+        v = msg.vector
+        self.tau_hat = np.array([v.x, v.y, v.z])
+
+    def _flush(self):
+        """Feed complete ticks to the metrics, in order.
+
+        Each topic arrives in stamp order, so a tick still missing a field once that topic has
+        delivered a later stamp will never complete (a best-effort sample was lost): it is
+        skipped and counted.
+        """
+        while True:
+            tick = self.pending.get(self.next_k)
+            if tick is None:
+                return
+            missing = [f for f in self.required if getattr(tick, f) is None]
+            if missing:
+                if all(self.seen.get(f, -1) > self.next_k for f in missing):
+                    del self.pending[self.next_k]
+                    self.skipped += 1
+                    self.next_k += 1
+                    continue
+                return
+            del self.pending[self.next_k]
+            t = self.next_k * self.period
+            self.next_k += 1
+            err = euler_errors_321(tick.q, tick.q_d)
+            angle = Q.error_angle(Q.qmul(tick.q, Q.conj(tick.q_d)))
+            Omega = tick.Omega if tick.Omega is not None else np.full(3, np.nan)
+            self.metrics.add(t, err, angle, tick.e_a, Omega)
+            if tick.Omega is None:
+                self.wheels_lost += 1
+            if self.rec is not None:
+                self.rec.add(t=t, q=tick.q, q_d=tick.q_d, euler_err=err, omega=tick.omega,
+                             Omega=Omega, e_a=tick.e_a,
+                             s=tick.s if tick.s is not None else np.full(3, np.nan),
+                             J_hat=self.J_hat, tau_hat=self.tau_hat, tau_d=np.full(3, np.nan),
+                             error_angle=angle)

@@ -1,0 +1,77 @@
+"""Replay regression: the fixture bags in test/data (made by tools/make_fixture_bags.py from the
+simulated graph, noise off) fed through the controller core reproduce the recorded commands,
+and a changed gain does not. Deterministic: no DDS, no timing."""
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from testbed_bringup.bags.reader import open_bag
+from testbed_bringup.bags.replay import bag_parameters, replay, ReplayError
+
+DATA = Path(__file__).resolve().parents[1] / 'data'
+FIXTURES = {'smc_fig1_bag': 'smc', 'adaptive_fig6_bag': 'adaptive_sliding'}
+
+
+@pytest.mark.parametrize('name', sorted(FIXTURES))
+def test_fixture_is_small_and_carries_its_controller(name):
+    path = DATA / name
+    assert sum(f.stat().st_size for f in path.iterdir()) < 1_000_000
+    with open_bag(path) as bag:
+        params = bag_parameters(bag)
+        assert params['controller.type'] == FIXTURES[name]
+        assert bag.custom_data['testbed.time_mode'] == 'lockstep'
+        assert bag.topics['/wheels/voltage_cmd'].count >= 800
+
+
+@pytest.mark.parametrize('name', sorted(FIXTURES))
+def test_fixture_commands_are_reproduced_within_1e_9_volt(name):
+    with open_bag(DATA / name) as bag:
+        res = replay(bag, tolerance_V=1e-9)
+    assert res.ok, res.summary()
+    assert res.compared >= 800 and res.max_abs_diff_V <= 1e-9
+    assert not res.rejected
+    # the recorded run is not trivial: the voltages move and saturate
+    assert np.ptp(res.recorded, axis=0).min() > 1.0
+    assert np.abs(res.recorded).max() == pytest.approx(40.0)
+
+
+def _scaled(v, f):
+    return [x * f for x in v] if isinstance(v, list) else v * f
+
+
+@pytest.mark.parametrize('name,param,factor', [
+    ('smc_fig1_bag', 'controller.lambda_per_s', 1.01),           # 1 % on lambda
+    ('smc_fig1_bag', 'controller.K_N_m_s_per_rad', 1.01),        # 1 % on K
+    ('adaptive_fig6_bag', 'controller.K_N_m_s_per_rad', 1.01),
+    ('adaptive_fig6_bag', 'controller.phi_rad_s', 1.05),         # the boundary layer
+])
+def test_a_changed_gain_fails_the_replay(name, param, factor):
+    with open_bag(DATA / name) as bag:
+        value = _scaled(bag_parameters(bag)[param], factor)
+        res = replay(bag, overrides={param: value})
+    assert not res.ok
+    assert res.first_diff_index >= 0 and res.max_abs_diff_V > 1e-6
+
+
+def test_wrong_parameter_name_and_missing_parameters_are_clear_errors(tmp_path):
+    with open_bag(DATA / 'smc_fig1_bag') as bag:
+        with pytest.raises(Exception, match="unknown controller parameter 'controller.lamda'"):
+            replay(bag, overrides={'controller.lamda': 1.0})
+        bag.custom_data = {}
+        with pytest.raises(ReplayError, match='no recorded controller parameters'):
+            replay(bag)
+
+
+def test_replay_command_exit_codes():
+    cmd = [sys.executable, '-m', 'testbed_bringup.replay_cli', str(DATA / 'smc_fig1_bag')]
+    ok = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert ok.returncode == 0 and 'reproduced' in ok.stdout, ok.stdout + ok.stderr
+    bad = subprocess.run(cmd + ['-p', 'controller.lambda_per_s:=1.01'], capture_output=True,
+                         text=True, timeout=60)
+    assert bad.returncode == 1 and 'NOT reproduced' in bad.stdout
+    err = subprocess.run(cmd[:-1] + [str(DATA / 'nope')], capture_output=True, text=True,
+                         timeout=60)
+    assert err.returncode == 2 and 'no such file' in err.stderr
