@@ -18,6 +18,7 @@
                      - (lambda sigma / 2) (eta d_omega - d_omega x eps).
 """
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -68,17 +69,51 @@ def tracking_error(q, omega, q_d, omega_d, omega_dot_d, lam):
             acceleration (rad/s^2, desired-frame axes).
         lam: lambda = -w_qA > 0, 1/s.
     """
-    dq = error_quaternion(q, q_d)
-    eta = float(dq[0])
-    eps = dq[1:]
-    sigma = sgn(eta)
-    A = Q.attitude_matrix(dq)
-    wd_b = A @ omega_d
-    d_omega = np.asarray(omega, dtype=float) - wd_b
-    s = d_omega + lam * sigma * eps
-    ff = A @ omega_dot_d - Q.cross(d_omega, wd_b)
-    eq = ff - 0.5 * lam * sigma * (eta * d_omega - Q.cross(d_omega, eps))
-    return TrackingError(dq, sigma, wd_b, d_omega, s, eq, ff)
+    dq, sigma, wd_b, d_omega, s, eq, ff = tracking_error_floats(
+        q, omega, q_d, omega_d, omega_dot_d, lam)
+    return TrackingError(np.array(dq), sigma, np.array(wd_b), np.array(d_omega), np.array(s),
+                         np.array(eq), np.array(ff))
+
+
+def tracking_error_floats(q, omega, q_d, omega_d, omega_dot_d, lam):
+    """:func:`tracking_error` on Python floats: ``(dq, sigma, omega_d_body, d_omega, s,
+    omega_dot_eq, omega_dot_ff)``, the vectors as tuples (the control laws' hot path; numpy
+    costs about 1 us per operation on 3-vectors).
+
+    The two products with A(dq) stay numpy's (BLAS, fused multiply-adds): written out in
+    Python they would differ in the last bit, and the results must stay bit for bit those of
+    the matrix form.
+    """
+    w1, x1, y1, z1 = Q._floats(q)
+    w2, x2, y2, z2 = Q._floats(q_d)
+    x2, y2, z2 = -x2, -y2, -z2                   # q_d^-1 = conj(q_d)
+    # dq = q (x) q_d^-1, the paper product of quaternion.qmul
+    w = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
+    x = w1 * x2 + w2 * x1 - (y1 * z2 - z1 * y2)
+    y = w1 * y2 + w2 * y1 - (z1 * x2 - x1 * z2)
+    z = w1 * z2 + w2 * z1 - (x1 * y2 - y1 * x2)
+    sigma = sgn(w)
+    # A(dq) of quaternion.attitude_matrix
+    d = w * w - x * x - y * y - z * z
+    A = np.array([[d + 2.0 * x * x, 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)],
+                  [2.0 * (x * y - w * z), d + 2.0 * y * y, 2.0 * (y * z + w * x)],
+                  [2.0 * (x * z + w * y), 2.0 * (y * z - w * x), d + 2.0 * z * z]])
+    b0, b1, b2 = (A @ omega_d).tolist()          # A(dq) omega_d
+    o0, o1, o2 = Q._floats(omega)
+    e0, e1, e2 = o0 - b0, o1 - b1, o2 - b2       # d_omega
+    ls = lam * sigma
+    s = (e0 + ls * x, e1 + ls * y, e2 + ls * z)
+    a0, a1, a2 = (A @ omega_dot_d).tolist()
+    # A(dq) omega_dot_d - d_omega x A(dq) omega_d
+    f0 = a0 - (e1 * b2 - e2 * b1)
+    f1 = a1 - (e2 * b0 - e0 * b2)
+    f2 = a2 - (e0 * b1 - e1 * b0)
+    c = 0.5 * lam * sigma
+    # - (lambda sigma / 2) (eta d_omega - d_omega x eps)
+    eq = (f0 - c * (w * e0 - (e1 * z - e2 * y)),
+          f1 - c * (w * e1 - (e2 * x - e0 * z)),
+          f2 - c * (w * e2 - (e0 * y - e1 * x)))
+    return (w, x, y, z), sigma, (b0, b1, b2), (e0, e1, e2), s, eq, (f0, f1, f2)
 
 
 def surface_4d(q, omega, q_d, omega_d, lam):
@@ -114,8 +149,13 @@ def euler_errors_321(q, q_d):
     """
     y, p, r = Q.to_euler_321(q)
     yd, pd, rd = Q.to_euler_321(q_d)
-    return np.array([_wrap(r - rd), _wrap(p - pd), _wrap(y - yd)])
+    return np.array([_wrap_float(r - rd), _wrap_float(p - pd), _wrap_float(y - yd)])
 
 
 def _wrap(a):
     return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _wrap_float(a):
+    """:func:`_wrap` of a Python float (Python's % and numpy's remainder agree bit for bit)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi

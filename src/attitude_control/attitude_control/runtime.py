@@ -171,38 +171,41 @@ class ControllerRuntime:
         if not problem:
             Omega = self.wheels.value
             limit = self.config.wheel_speed_limit_rad_s
-            fast = np.flatnonzero(np.abs(Omega) > limit)
-            if fast.size:
-                i = int(fast[0])
-                self._set_fault(f'wheel {"xyz"[i]} at {Omega[i]:.1f} rad/s exceeds the limit '
-                                f'{limit:g} rad/s')
+            for i, w in enumerate(Q._floats(Omega)):
+                if abs(w) > limit:
+                    self._set_fault(f'wheel {"xyz"[i]} at {Omega[i]:.1f} rad/s exceeds the '
+                                    f'limit {limit:g} rad/s')
+                    break
         self.ticks += 1
-        result = StepResult(t=t, e_a=ZERO.copy(), reference=ref, state=self.state_name(),
-                            armed=self.armed, fault=self.fault or problem)
+        state, armed, fault = self.state_name(), self.armed, self.fault or problem
         if problem:
-            return result
+            return StepResult(t=t, e_a=ZERO.copy(), reference=ref, state=state, armed=armed,
+                              fault=fault)
         q, omega = self.attitude.value
         meas = Measurement(q=q, omega=omega, Omega=self.wheels.value)
         if self.armed and not self.estop:
             out = self.law.compute(t, meas, ref)
             e = np.asarray(out.e_a, dtype=float)
-            if not np.all(np.isfinite(e)):           # never publish a non-finite voltage
+            if not all(math.isfinite(v) for v in e.tolist()):   # never publish non-finite volts
                 self._set_fault('the law returned a non-finite voltage')
-                result.state, result.armed, result.fault = 'fault', False, self.fault
-                return result
+                return StepResult(t=t, e_a=ZERO.copy(), reference=ref, state='fault',
+                                  armed=False, fault=self.fault)
             tele = out.telemetry
-            result.e_a = e
-            result.computed = True
-            result.s = tele.s
-            result.error_angle_rad = tele.error_angle_rad
-            result.J_hat, result.tau_hat = tele.J_hat, tele.tau_hat
-            result.saturated, result.adapting = tele.saturated, tele.adapting
+            # (one construction with every field: the defaults would be built and replaced)
+            result = StepResult(t=t, e_a=e, reference=ref, state=state, armed=armed,
+                                fault=fault, computed=True, s=tele.s,
+                                euler_error=euler_errors_321(q, ref.q_d),
+                                error_angle_rad=tele.error_angle_rad, J_hat=tele.J_hat,
+                                tau_hat=tele.tau_hat, saturated=tele.saturated,
+                                adapting=tele.adapting)
         else:
+            result = StepResult(t=t, e_a=ZERO.copy(), reference=ref, state=state, armed=armed,
+                                fault=fault)
             err = tracking_error(q, omega, ref.q_d, ref.omega_d, ref.omega_dot_d,
                                  self.config.lam)
             result.s = err.s
             result.error_angle_rad = Q.error_angle(err.dq)
-        result.euler_error = euler_errors_321(q, ref.q_d)
+            result.euler_error = euler_errors_321(q, ref.q_d)
         if result.J_hat is None:
             est = getattr(self.law, 'estimators', None)
             result.J_hat = est.J_hat if est is not None else self.law.J_hat0

@@ -124,6 +124,8 @@ def make_period_stepper(params):
         dq, dw, dW = derivative_reference(params, from_flat(x), e, tau)
         return list(dq) + list(dw) + list(dW)
 
+    stage_offsets = {}      # (period_s, substeps) -> the stage times minus t0, s
+
     def step(x, e_a, t0, period_s, substeps, disturbance):
         split = getattr(disturbance, 'split', None)
         parts = split() if split is not None else None
@@ -131,8 +133,11 @@ def make_period_stepper(params):
             return rk4_zoh(reference_rhs, x, e_a, t0, period_s, substeps, disturbance,
                            normalize_flat)
         time_part, M = parts
-        hh = 0.5 * period_s / substeps
-        taus = time_part(t0 + hh * np.arange(2 * substeps + 1))
+        offsets = stage_offsets.get((period_s, substeps))
+        if offsets is None:
+            hh = 0.5 * period_s / substeps
+            offsets = stage_offsets[(period_s, substeps)] = hh * np.arange(2 * substeps + 1)
+        taus = time_part(t0 + offsets)
         xa = np.array(x, dtype=float)
         kernel.rk4_period(xa, np.asarray(e_a, dtype=float), taus, M, P,
                           period_s / substeps, substeps)

@@ -47,10 +47,16 @@ class Plant:
         """Current flat state [q, omega, Omega] (a copy)."""
         return list(self._x)
 
+    @property
+    def wheel_speeds(self):
+        """Current wheel speeds relative to the body (Omega_x, Omega_y, Omega_z), rad/s."""
+        x = self._x
+        return x[7], x[8], x[9]
+
     def step(self, e_a):
         """Hold the voltages ``e_a`` (V, clipped to +-e_max) for one period and advance."""
         e_max = self.params.e_max
-        held = tuple(min(e_max, max(-e_max, float(v))) for v in e_a)
+        held = tuple([min(e_max, max(-e_max, float(v))) for v in e_a])
         self._x = self._step(self._x, held, self.t, self.period_s, self.substeps,
                              self.disturbance)
         self.steps += 1

@@ -28,8 +28,6 @@ import math
 
 import numpy as np
 
-from attitude_control.quaternion import attitude_matrix
-
 G0_M_S2 = 9.80665
 DEG = math.pi / 180.0
 GAUSS_T = 1e-4
@@ -44,6 +42,42 @@ def _analog_sigma(output_rms_lsb):
     Datasheet noise is measured on the digital output, which includes the 1/12 LSB^2 of rounding.
     """
     return np.sqrt(np.maximum(np.square(output_rms_lsb) - 1.0 / 12.0, 0.0))
+
+
+def _rint(x):
+    """np.rint of a float (round half to even, sign of zero kept; inf and nan unchanged)."""
+    if x - x != 0.0:
+        return x
+    r = float(round(x))
+    return r if r != 0.0 else math.copysign(0.0, x)
+
+
+def _quantise(a, b, c, lo, hi):
+    """(np.rint of a, b, c clipped to [lo, hi], True if one was outside)."""
+    a, b, c = _rint(a), _rint(b), _rint(c)
+    out = a < lo or a > hi or b < lo or b > hi or c < lo or c > hi
+    return [min(max(a, lo), hi), min(max(b, lo), hi), min(max(c, lo), hi)], out
+
+
+def _int_array(values):
+    """``np.array(values).astype(int)`` of whole-number floats."""
+    try:
+        return np.array(values, dtype=int)
+    except (ValueError, OverflowError):          # nan, inf: numpy's conversion, as before
+        return np.array(values).astype(int)
+
+
+def _cross(a, b):
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
+
+
+def _floats3(v):
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    a, b, c = v
+    return float(a), float(b), float(c)
 
 
 @dataclass
@@ -113,6 +147,11 @@ class GY80Model:
     ``sample(t_s, q, omega_rad_s, wheel_voltage_V)`` returns the reading for the true attitude
     ``q`` (paper quaternion) and body rate ``omega_rad_s`` (body axes). Call it with
     non-decreasing times; the bias random walk advances with the elapsed time.
+
+    The parameters are read once, in the constructor. A sample runs on Python floats (numpy
+    costs ~1 us per operation on 3-vectors, and the plant samples every period) and draws all
+    its random numbers in one call, in the order bias drift, gyro, accelerometer, magnetometer:
+    the same stream as one ``normal(0, sigma, 3)`` draw per quantity.
     """
 
     def __init__(self, params=None, seed=0):
@@ -127,7 +166,7 @@ class GY80Model:
         else:
             bias_dps = np.clip(self.rng.normal(0.0, p.gyro_bias_sigma_dps, 3),
                                -p.gyro_bias_max_dps, p.gyro_bias_max_dps)
-        self._bias_rad_s = bias_dps * DEG
+        self._bias = (bias_dps * DEG).tolist()
         if p.noise and p.gyro_sensitivity_error_max > 0.0:
             self.gyro_scale = 1.0 + self.rng.uniform(-p.gyro_sensitivity_error_max,
                                                      p.gyro_sensitivity_error_max, 3)
@@ -139,11 +178,29 @@ class GY80Model:
         self._mag_hold = None
         self.b_lab_T = np.asarray(p.b_lab_T, dtype=float)
         self.coupling = np.asarray(p.mag_wheel_coupling_T_per_V, dtype=float)
+        # constants of sample(), as floats
+        self._noise = bool(p.noise)
+        self._scale = self.gyro_scale.tolist()
+        self._gyro_sigma_dps = self.gyro_noise_rms_rad_s / DEG
+        self._rw = p.gyro_bias_rw_dps_per_sqrt_s
+        self._rw_scale = p.gyro_bias_rw_dps_per_sqrt_s * DEG
+        self._gyro_fs = round(p.gyro_full_scale_dps / p.gyro_sensitivity_dps_per_lsb)
+        self._lever = tuple(float(v) for v in p.accel_lever_arm_m)
+        self._lever_nonzero = any(v != 0.0 for v in self._lever)
+        self._accel_offset = tuple(float(v) for v in p.accel_offset_g)
+        self._accel_sigma = np.broadcast_to(_analog_sigma(self.accel_noise_rms_lsb),
+                                            3).tolist()
+        self._accel_range = tuple(p.accel_range_lsb)
+        self._b_lab = self.b_lab_T.tolist()
+        self._hard_iron = tuple(float(v) for v in p.mag_hard_iron_T)
+        self._coupling = self.coupling.tolist()
+        self._mag_sigma = float(_analog_sigma(p.mag_noise_gauss * p.mag_gain_lsb_per_gauss))
+        self._mag_period = 1.0 / p.mag_odr_Hz if p.mag_odr_Hz > 0.0 else 0.0
 
     @property
     def true_gyro_bias_rad_s(self):
         """The gyro bias (constant part plus drift) at the time of the last sample, rad/s."""
-        return self._bias_rad_s.copy()
+        return np.array(self._bias)
 
     @property
     def gyro_noise_rms_rad_s(self):
@@ -157,59 +214,73 @@ class GY80Model:
         p = self.p
         return np.asarray(p.accel_noise_lsb) * math.sqrt(p.accel_odr_Hz / 100.0)
 
-    def _advance_bias(self, t_s):
-        if self._t_last is not None and self.p.noise:
-            dt = t_s - self._t_last
-            if dt > 0.0 and self.p.gyro_bias_rw_dps_per_sqrt_s > 0.0:
-                self._bias_rad_s = self._bias_rad_s + self.rng.normal(
-                    0.0, self.p.gyro_bias_rw_dps_per_sqrt_s * DEG * math.sqrt(dt), 3)
+    def _gyro(self, omega, z):
+        """(rad/s, LSB, saturated) of the body rate; z: 3 standard normals or None."""
+        sens = self.p.gyro_sensitivity_dps_per_lsb
+        fs = self._gyro_fs
+        b0, b1, b2 = self._bias
+        s0, s1, s2 = self._scale
+        r0 = s0 * omega[0] / DEG + b0 / DEG
+        r1 = s1 * omega[1] / DEG + b1 / DEG
+        r2 = s2 * omega[2] / DEG + b2 / DEG
+        if z is not None:
+            sigma = self._gyro_sigma_dps
+            r0 = r0 + (0.0 + sigma * z[0])
+            r1 = r1 + (0.0 + sigma * z[1])
+            r2 = r2 + (0.0 + sigma * z[2])
+        # |lsb| > fs  <=>  lsb outside [-fs, fs]
+        lsb, sat = _quantise(r0 / sens, r1 / sens, r2 / sens, -fs, fs)
+        return [lsb[0] * sens * DEG, lsb[1] * sens * DEG, lsb[2] * sens * DEG], lsb, sat
 
-    def _gyro(self, omega):
+    def _accel(self, a3, omega, omega_dot, z):
+        """(m/s^2, LSB, saturated) of the specific force; a3 = A(q) e_z."""
         p = self.p
-        rate_dps = self.gyro_scale * omega / DEG + self._bias_rad_s / DEG
-        if p.noise:
-            rate_dps = rate_dps + self.rng.normal(0.0, self.gyro_noise_rms_rad_s / DEG, 3)
-        fs = round(p.gyro_full_scale_dps / p.gyro_sensitivity_dps_per_lsb)
-        lsb = np.rint(rate_dps / p.gyro_sensitivity_dps_per_lsb)
-        sat = bool(np.any(np.abs(lsb) > fs))
-        lsb = np.clip(lsb, -fs, fs)
-        return lsb * p.gyro_sensitivity_dps_per_lsb * DEG, lsb.astype(int), sat
+        g = p.gravity_m_s2
+        f0, f1, f2 = g * a3[0], g * a3[1], g * a3[2]
+        if self._lever_nonzero:
+            r = self._lever
+            c1 = _cross(omega_dot, r)
+            c2 = _cross(omega, _cross(omega, r))
+            f0, f1, f2 = f0 + c1[0] + c2[0], f1 + c1[1] + c2[1], f2 + c1[2] + c2[2]
+        u0, u1, u2 = f0 / g, f1 / g, f2 / g
+        if self._noise:
+            o0, o1, o2 = self._accel_offset
+            u0, u1, u2 = u0 + o0, u1 + o1, u2 + o2
+        lsb_g = p.accel_lsb_g
+        l0, l1, l2 = u0 / lsb_g, u1 / lsb_g, u2 / lsb_g
+        if z is not None:
+            s0, s1, s2 = self._accel_sigma
+            l0 = l0 + (0.0 + z[0]) * s0
+            l1 = l1 + (0.0 + z[1]) * s1
+            l2 = l2 + (0.0 + z[2]) * s2
+        lo, hi = self._accel_range
+        lsb, sat = _quantise(l0, l1, l2, lo, hi)
+        return [lsb[0] * lsb_g * g, lsb[1] * lsb_g * g, lsb[2] * lsb_g * g], lsb, sat
 
-    def _accel(self, A, omega, omega_dot):
+    def _mag(self, A, wheel_voltage_V, z):
+        """(T, LSB, overflow) of the field; A = A(q) (rows)."""
         p = self.p
-        f_body = p.gravity_m_s2 * A[:, 2]
-        r = np.asarray(p.accel_lever_arm_m, dtype=float)
-        if np.any(r):
-            f_body = f_body + np.cross(omega_dot, r) + np.cross(omega, np.cross(omega, r))
-        g_units = f_body / p.gravity_m_s2
-        if p.noise:
-            g_units = g_units + np.asarray(p.accel_offset_g, dtype=float)
-        lsb = g_units / p.accel_lsb_g
-        if p.noise:
-            lsb = lsb + self.rng.normal(0.0, 1.0, 3) * _analog_sigma(self.accel_noise_rms_lsb)
-        lsb = np.rint(lsb)
-        lo, hi = p.accel_range_lsb
-        sat = bool(np.any((lsb < lo) | (lsb > hi)))
-        lsb = np.clip(lsb, lo, hi)
-        return lsb * p.accel_lsb_g * p.gravity_m_s2, lsb.astype(int), sat
-
-    def _mag(self, A, wheel_voltage_V):
-        p = self.p
-        b_T = A @ self.b_lab_T
-        if p.noise:
-            b_T = b_T + np.asarray(p.mag_hard_iron_T, dtype=float)
+        b = self._b_lab
+        b_T = [row[0] * b[0] + row[1] * b[1] + row[2] * b[2] for row in A]
+        if self._noise:
+            h = self._hard_iron
+            b_T = [b_T[i] + h[i] for i in range(3)]
         if wheel_voltage_V is not None:
-            b_T = b_T + self.coupling @ np.asarray(wheel_voltage_V, dtype=float)
+            v0, v1, v2 = _floats3(wheel_voltage_V)
+            b_T = [b_T[i] + (row[0] * v0 + row[1] * v1 + row[2] * v2)
+                   for i, row in enumerate(self._coupling)]
         gain = p.mag_gain_lsb_per_gauss
-        lsb = b_T / GAUSS_T * gain
-        if p.noise:
-            lsb = lsb + self.rng.normal(0.0, _analog_sigma(p.mag_noise_gauss * gain), 3)
-        lsb = np.rint(lsb)
+        lsb = [v / GAUSS_T * gain for v in b_T]
+        if z is not None:
+            sigma = self._mag_sigma
+            lsb = [lsb[i] + (0.0 + sigma * z[i]) for i in range(3)]
+        lsb = [_rint(v) for v in lsb]
         lo, hi = p.mag_range_lsb
-        over = (lsb < lo) | (lsb > hi)
-        lsb[over] = p.mag_overflow_lsb
+        over = [v < lo or v > hi for v in lsb]
+        overflow = float(p.mag_overflow_lsb)
+        lsb = [overflow if o else v for v, o in zip(lsb, over)]
         # A driver converts the raw value; the overflow code -4096 comes out as a number too.
-        return lsb / gain * GAUSS_T, lsb.astype(int), bool(np.any(over))
+        return [v / gain * GAUSS_T for v in lsb], lsb, any(over)
 
     def sample(self, t_s, q, omega_rad_s, wheel_voltage_V=None, omega_dot_rad_s2=None):
         """Reading at time ``t_s`` (s) for attitude ``q`` and body rate ``omega_rad_s`` (rad/s).
@@ -219,35 +290,60 @@ class GY80Model:
         (finite difference of successive rates when omitted).
         """
         t_s = float(t_s)
-        omega = np.asarray(omega_rad_s, dtype=float)
-        if omega_dot_rad_s2 is None:
-            if self._t_last is not None and t_s > self._t_last:
-                omega_dot = (omega - self._omega_last) / (t_s - self._t_last)
+        omega = _floats3(omega_rad_s)
+        t_last = self._t_last
+        omega_dot = None
+        if self._lever_nonzero:
+            if omega_dot_rad_s2 is not None:
+                omega_dot = _floats3(omega_dot_rad_s2)
+            elif t_last is not None and t_s > t_last:
+                dt = t_s - t_last
+                wl = self._omega_last
+                omega_dot = tuple((omega[i] - wl[i]) / dt for i in range(3))
             else:
-                omega_dot = np.zeros(3)
-        else:
-            omega_dot = np.asarray(omega_dot_rad_s2, dtype=float)
-        self._advance_bias(t_s)
-        q = np.asarray(q, dtype=float)
-        n = float(np.linalg.norm(q))
+                omega_dot = (0.0, 0.0, 0.0)
+        qv = q.tolist() if isinstance(q, np.ndarray) else q
+        try:
+            w, x, y, z = (float(v) for v in qv)
+        except (TypeError, ValueError):
+            w = x = y = z = math.nan
+        n = math.sqrt(w * w + x * x + y * y + z * z)
         if not (n > 0.0 and math.isfinite(n)):
-            raise ValueError(f'invalid quaternion {q!r}')
-        A = attitude_matrix(q / n)
-        gyro, gyro_lsb, gyro_sat = self._gyro(omega)
-        accel, accel_lsb, accel_sat = self._accel(A, omega, omega_dot)
-        period = 1.0 / self.p.mag_odr_Hz if self.p.mag_odr_Hz > 0.0 else 0.0
-        if self._mag_t is None or t_s - self._mag_t >= period - 1e-9:
-            self._mag_hold = self._mag(A, wheel_voltage_V)
+            raise ValueError(f'invalid quaternion {np.asarray(q, dtype=float)!r}')
+        mag_due = self._mag_t is None or t_s - self._mag_t >= self._mag_period - 1e-9
+        # random numbers of this sample, in the order of the single-quantity draws
+        drift = (self._noise and t_last is not None and t_s - t_last > 0.0
+                 and self._rw > 0.0)
+        count = (3 if drift else 0) + ((9 if mag_due else 6) if self._noise else 0)
+        zs = self.rng.standard_normal(count).tolist() if count else None
+        k = 0
+        if drift:
+            sd = self._rw_scale * math.sqrt(t_s - t_last)
+            b = self._bias
+            self._bias = [b[i] + (0.0 + sd * zs[i]) for i in range(3)]
+            k = 3
+        z_gyro = zs[k:k + 3] if self._noise else None
+        z_accel = zs[k + 3:k + 6] if self._noise else None
+        z_mag = zs[k + 6:k + 9] if self._noise and mag_due else None
+        w, x, y, z = w / n, x / n, y / n, z / n
+        d = w * w - x * x - y * y - z * z
+        # third column of A(q) (attitude_matrix), the specific force direction
+        a3 = (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), d + 2.0 * z * z)
+        gyro, gyro_lsb, gyro_sat = self._gyro(omega, z_gyro)
+        accel, accel_lsb, accel_sat = self._accel(a3, omega, omega_dot, z_accel)
+        if mag_due:
+            A = ((d + 2.0 * x * x, 2.0 * (x * y + w * z), a3[0]),
+                 (2.0 * (x * y - w * z), d + 2.0 * y * y, a3[1]),
+                 (2.0 * (x * z + w * y), 2.0 * (y * z - w * x), a3[2]))
+            self._mag_hold = self._mag(A, wheel_voltage_V, z_mag)
             self._mag_t = t_s
-            mag_new = True
-        else:
-            mag_new = False
         mag, mag_lsb, mag_over = self._mag_hold
         self._t_last = t_s
         self._omega_last = omega
-        return ImuSample(t_s=t_s, gyro_rad_s=gyro, accel_m_s2=accel, mag_T=mag.copy(),
-                         gyro_lsb=gyro_lsb, accel_lsb=accel_lsb, mag_lsb=mag_lsb.copy(),
-                         mag_new=mag_new, gyro_saturated=gyro_sat, accel_saturated=accel_sat,
+        return ImuSample(t_s=t_s, gyro_rad_s=np.array(gyro), accel_m_s2=np.array(accel),
+                         mag_T=np.array(mag), gyro_lsb=_int_array(gyro_lsb),
+                         accel_lsb=_int_array(accel_lsb), mag_lsb=_int_array(mag_lsb),
+                         mag_new=mag_due, gyro_saturated=gyro_sat, accel_saturated=accel_sat,
                          mag_overflow=mag_over)
 
 

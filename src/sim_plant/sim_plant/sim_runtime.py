@@ -133,9 +133,11 @@ class Sensors:
         """(positions, velocities) of wheels/state: encoder model or the exact truth."""
         if not self.cfg.encoder_quantisation:
             return tuple(float(a) for a in angle), tuple(float(w) for w in Omega)
-        pos, vel = zip(*(enc.measure(t_s, a, w)
-                         for enc, a, w in zip(self.encoders, angle, Omega)))
-        return tuple(pos), tuple(vel)
+        e0, e1, e2 = self.encoders
+        p0, v0 = e0.measure(t_s, angle[0], Omega[0])
+        p1, v1 = e1.measure(t_s, angle[1], Omega[1])
+        p2, v2 = e2.measure(t_s, angle[2], Omega[2])
+        return (p0, p1, p2), (v0, v1, v2)
 
     def imu_data(self, q, omega, sample):
         """imu/data from the truth: orientation (+ optional random rotation, body axes), the
@@ -169,7 +171,7 @@ class SimRuntime:
         self.sensors = Sensors(cfg)
         self.command_timeout_s = cfg.command_timeout_s
         self.k = 0
-        self.wheel_angle_rad = np.zeros(3)
+        self._wheel_angle = (0.0, 0.0, 0.0)
         self._initial = None
         # command and protocol state
         self.last_command = None          # accepted volts, or None (0 V)
@@ -212,24 +214,34 @@ class SimRuntime:
 
     def step(self, e_V):
         """Hold ``e_V`` (clipped by the plant) for one control period; the new snapshot."""
-        dt = self.plant.period_s
+        plant = self.plant
+        dt = plant.period_s
         samples = []
+        a0, a1, a2 = self._wheel_angle
         for j in range(1, self.m + 1):
-            before = self.plant.flat[7:10]
-            s = self.plant.step(e_V)
-            mean_speed = 0.5 * (np.asarray(before) + s.Omega)
-            self.wheel_angle_rad = self.wheel_angle_rad + dt * mean_speed
-            applied = self.plant.last_e_a
-            sample = self.sensors.imu(self.plant.t, s.q, s.omega, applied)
+            b0, b1, b2 = plant.wheel_speeds
+            s = plant.step(e_V)
+            c0, c1, c2 = plant.wheel_speeds
+            # trapezoidal rule on the wheel speed of this piece
+            a0 = a0 + dt * (0.5 * (b0 + c0))
+            a1 = a1 + dt * (0.5 * (b1 + c1))
+            a2 = a2 + dt * (0.5 * (b2 + c2))
+            sample = self.sensors.imu(plant.t, s.q, s.omega, plant.last_e_a)
             samples.append((self.stamp_ns(self.k * self.m + j, self.m), sample))
+        self._wheel_angle = (a0, a1, a2)
         self.k += 1
-        self.last_applied_V = self.plant.last_e_a
+        self.last_applied_V = plant.last_e_a
         if self.cfg.n_steps and self.k >= self.cfg.n_steps:
             self.finished = True
-        return self._snapshot(s, samples, self.plant.last_e_a)
+        return self._snapshot(s, samples, plant.last_e_a)
+
+    @property
+    def wheel_angle_rad(self):
+        """Wheel angles integrated from the true speeds, rad (a copy)."""
+        return np.array(self._wheel_angle)
 
     def _snapshot(self, s, samples, applied):
-        pos, vel = self.sensors.wheels(self.plant.t, self.wheel_angle_rad, s.Omega)
+        pos, vel = self.sensors.wheels(self.plant.t, self._wheel_angle, self.plant.wheel_speeds)
         imu_data = (self.sensors.imu_data(s.q, s.omega, samples[-1][1])
                     if self.cfg.publish_imu_data else None)
         return Snapshot(k=self.k, stamp_ns=self.stamp_ns(self.k), t_s=self.plant.t, q=s.q,

@@ -37,6 +37,29 @@ class ActuatorModel:
         T_m = np.asarray(self.T_m, dtype=float)
         return T_m / (np.asarray(self.K_G, dtype=float) * J_w), J_w / T_m
 
+    @cached_property
+    def _coefficient_floats(self):
+        volts_per_Nm, c_d = self._coefficients
+        return (np.broadcast_to(volts_per_Nm, 3).tolist(), np.broadcast_to(c_d, 3).tolist(),
+                float(self.e_max), self.damping == 'absolute')
+
+    def voltage_floats(self, T_body, Omega, omega):
+        """:meth:`voltage` on 3-tuples of Python floats; returns a 3-tuple."""
+        (k0, k1, k2), (c0, c1, c2), _, absolute = self._coefficient_floats
+        W0, W1, W2 = Omega
+        if absolute:
+            W0, W1, W2 = W0 + omega[0], W1 + omega[1], W2 + omega[2]
+        return (k0 * (c0 * W0 - T_body[0]), k1 * (c1 * W1 - T_body[1]),
+                k2 * (c2 * W2 - T_body[2]))
+
+    def clip_floats(self, e_a):
+        """:meth:`clip` of a 3-tuple of floats: (clipped tuple, tuple of bools)."""
+        e_max = self._coefficient_floats[2]
+        lo = -e_max
+        c = (min(max(e_a[0], lo), e_max), min(max(e_a[1], lo), e_max),
+             min(max(e_a[2], lo), e_max))
+        return c, (c[0] != e_a[0], c[1] != e_a[1], c[2] != e_a[2])
+
     def voltage(self, T_body, Omega, omega):
         """Unclipped voltages (V) that make the wheels apply T_body (N m) to the body."""
         volts_per_Nm, c_d = self._coefficients

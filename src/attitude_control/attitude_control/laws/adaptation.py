@@ -41,6 +41,10 @@ def regressor_r(v):
                      [0.0, 0.0, v1, 0.0, v2, v3]])
 
 
+def _floats(v):
+    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
+
+
 def regressor(omega, omega_dot_eq):
     """Y = -[omega x] Y_r(omega) - Y_r(omega_dot_eq), so that Y a_tilde =
     (J_tilde omega) x omega - J_tilde omega_dot_eq.
@@ -48,8 +52,8 @@ def regressor(omega, omega_dot_eq):
     Written out element by element (one array instead of five per control period); the tests
     check it against the matrix definition.
     """
-    w1, w2, w3 = (float(x) for x in omega)
-    a1, a2, a3 = (float(x) for x in omega_dot_eq)
+    w1, w2, w3 = _floats(omega)
+    a1, a2, a3 = _floats(omega_dot_eq)
     # rows of [w x] Y_r(w): -w3 r2 + w2 r3, w3 r1 - w1 r3, -w2 r1 + w1 r2 (r_i rows of Y_r(w))
     return np.array([
         [-a1, w3 * w1 - a2, -w2 * w1 - a3, w3 * w2, w3 * w3 - w2 * w2, -w2 * w3],
@@ -98,6 +102,7 @@ class Estimators:
         self.adapt_disturbance = adapt_disturbance
         # diag(J_hat_b) = a[0, 3, 5] - J_w >= fraction * (initial guess of the same)
         self.diag_floor = params.min_diag_fraction * (self.a0[[0, 3, 5]] - self.J_w)
+        self._gains_of = None
         self.reset()
 
     def reset(self):
@@ -116,19 +121,46 @@ class Estimators:
 
     def update(self, dt, s, Y, saturated):
         """One forward-Euler step of the update laws; returns True if it was applied."""
+        return self.update_checked(dt, s, Y, bool(np.any(saturated)))
+
+    def _gains(self):
+        """Gamma, Gamma1, J_w and the projection floor as float lists (taken again if
+        ``params`` is replaced)."""
+        p = self.params
+        if self._gains_of is not p:
+            self._gain_lists = (np.broadcast_to(np.asarray(p.Gamma, dtype=float), 6).tolist(),
+                                np.broadcast_to(np.asarray(p.Gamma1, dtype=float), 3).tolist(),
+                                self.J_w.tolist(), self.diag_floor.tolist())
+            self._gains_of = p
+        return self._gain_lists
+
+    def update_checked(self, dt, s, Y, any_saturated):
+        """:meth:`update` with whether any voltage was clipped given as one bool (the control
+        law's hot path). The vector arithmetic runs on Python floats, Y^T s stays numpy's
+        (BLAS): the same numbers bit for bit."""
         p = self.params
         if p.decorrelated_regressor:
             Y, self._Y_prev = self._Y_prev, Y
             if Y is None:
                 return False
-        if not self.gate_open(s, saturated):
+        if p.freeze_on_saturation and any_saturated:
             return False
+        s0, s1, s2 = _floats(s)
+        if not max(abs(s0), abs(s1), abs(s2)) <= p.s_gate:
+            return False
+        Gamma, Gamma1, J_w, floor = self._gains()
         if self.adapt_inertia:
-            a = self.a_hat + dt * p.Gamma * (Y.T @ s)
-            for axis, i in enumerate((0, 3, 5)):   # projection of diag(J_hat_b)
-                a[i] = max(a[i] - self.J_w[axis], self.diag_floor[axis]) + self.J_w[axis]
-            self.a_hat = a
+            a = self.a_hat.tolist()
+            y = (Y.T @ s).tolist()
+            a = [a[j] + dt * Gamma[j] * y[j] for j in range(6)]      # a_hat + dt Gamma Y^T s
+            # projection of diag(J_hat_b) = a[0, 3, 5] - J_w
+            a[0] = max(a[0] - J_w[0], floor[0]) + J_w[0]
+            a[3] = max(a[3] - J_w[1], floor[1]) + J_w[1]
+            a[5] = max(a[5] - J_w[2], floor[2]) + J_w[2]
+            self.a_hat = np.array(a)
             self.J_hat = params_to_inertia(a)
         if self.adapt_disturbance:
-            self.tau_hat = self.tau_hat + dt * p.Gamma1 * s
+            t0, t1, t2 = self.tau_hat.tolist()
+            self.tau_hat = np.array([t0 + dt * Gamma1[0] * s0, t1 + dt * Gamma1[1] * s1,
+                                     t2 + dt * Gamma1[2] * s2])
         return True

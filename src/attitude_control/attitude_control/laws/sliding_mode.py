@@ -17,13 +17,14 @@ Three configurations, one class:
 * adaptive-sliding (J_hat and tau_hat adapted): Figs. 5, 6.
 """
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
 from .adaptation import Estimators, regressor
 from .base import ControlOutput, Telemetry
 from .. import quaternion as Q
-from ..error_kinematics import omega_dot_eq_paper, tracking_error
+from ..error_kinematics import omega_dot_eq_paper, tracking_error_floats
 
 SWITCHING_FUNCTIONS = ('sat', 'sgn')
 EQUIVALENT_ACCELERATIONS = ('exact', 'paper')
@@ -81,6 +82,9 @@ class SlidingModeController:
         self._K = np.asarray(gains.K, dtype=float)
         self._P = np.asarray(gains.P, dtype=float)
         self.J_hat0 = np.asarray(J_hat0, dtype=float)
+        # J_w, K, P as Python floats for compute()
+        self._vectors = tuple(np.broadcast_to(a, 3).tolist()
+                              for a in (self._J_w, self._K, self._P))
         self.estimators = None
         if adaptation is not None and (adapt_inertia or adapt_disturbance):
             self.estimators = Estimators(self.J_hat0, self._J_w, adaptation,
@@ -98,27 +102,53 @@ class SlidingModeController:
         return self.estimators.J_hat, self.estimators.tau_hat
 
     def compute(self, t, measurement, reference):
-        """Voltages for this period; updates the estimators after computing them."""
+        """Voltages for this period; updates the estimators after computing them.
+
+        The vector arithmetic runs on Python floats (numpy costs about 1 us per operation on
+        3-vectors, and this runs every control period), term by term as in the module
+        docstring; the matrix-vector products stay numpy's, so the results are the same bit
+        for bit as the array form.
+        """
         g = self.gains
         q, omega, Omega = measurement.q, measurement.omega, measurement.Omega
-        err = tracking_error(q, omega, reference.q_d, reference.omega_d, reference.omega_dot_d,
-                             g.lam)
-        w_dot_eq = err.omega_dot_eq
+        dq, _, _, _, s, w_dot_eq, _ = tracking_error_floats(
+            q, omega, reference.q_d, reference.omega_d, reference.omega_dot_d, g.lam)
         if g.equivalent_acceleration == 'paper':
             w_dot_eq = omega_dot_eq_paper(q, omega, reference.q_d, reference.omega_d,
                                           reference.omega_dot_d, g.lam)
         J_hat, tau_hat = self._estimates()
-        J_hat_b = J_hat - self._J_w_diag
-        H_hat = J_hat @ omega + self._J_w * Omega
-        s = err.s
-        T_body = (-Q.cross(H_hat, omega) + J_hat_b @ w_dot_eq - self._K * s
-                  - self._P * switching(s, g.phi, g.switching) - tau_hat)
-        e_raw = self.actuator.voltage(T_body, Omega, omega)
-        e_a, saturated = self.actuator.clip(e_raw)
+        t0, t1, t2 = tau_hat.tolist()
+        (Jw0, Jw1, Jw2), (K0, K1, K2), (P0, P1, P2) = self._vectors
+        w0, w1, w2 = Q._floats(omega)
+        s0, s1, s2 = s
+        # the matrix products stay numpy's (BLAS): the same numbers bit for bit
+        h0, h1, h2 = (J_hat @ omega).tolist()
+        W0, W1, W2 = Q._floats(Omega)
+        H0, H1, H2 = h0 + Jw0 * W0, h1 + Jw1 * W1, h2 + Jw2 * W2   # J_hat omega + J_w Omega
+        w_dot_eq = np.array(w_dot_eq)
+        m0, m1, m2 = ((J_hat - self._J_w_diag) @ w_dot_eq).tolist()   # J_hat_b omega_dot_eq
+        if g.switching == 'sgn':
+            x0, x1, x2 = (1.0 if s0 >= 0.0 else -1.0, 1.0 if s1 >= 0.0 else -1.0,
+                          1.0 if s2 >= 0.0 else -1.0)
+        else:
+            phi = g.phi
+            x0, x1, x2 = (min(max(s0 / phi, -1.0), 1.0), min(max(s1 / phi, -1.0), 1.0),
+                          min(max(s2 / phi, -1.0), 1.0))
+        # -(H_hat x omega) + J_hat_b omega_dot_eq - K s - P sat(s/phi) - tau_hat
+        T_body = (-(H1 * w2 - H2 * w1) + m0 - K0 * s0 - P0 * x0 - t0,
+                  -(H2 * w0 - H0 * w2) + m1 - K1 * s1 - P1 * x1 - t1,
+                  -(H0 * w1 - H1 * w0) + m2 - K2 * s2 - P2 * x2 - t2)
+        e_raw = self.actuator.voltage_floats(T_body, (W0, W1, W2), (w0, w1, w2))
+        e_a, saturated = self.actuator.clip_floats(e_raw)
         adapting = False
+        s = np.array(s)
         if self.estimators is not None:
             Y = regressor(omega, w_dot_eq)
-            adapting = self.estimators.update(self.period_s, s, Y, saturated)
-        tele = Telemetry(s=s, dq=err.dq, error_angle_rad=Q.error_angle(err.dq), T_body=T_body,
-                         J_hat=J_hat, tau_hat=tau_hat, saturated=saturated, adapting=adapting)
-        return ControlOutput(e_a, tele)
+            adapting = self.estimators.update_checked(self.period_s, s, Y, any(saturated))
+        w, x, y, z = dq
+        tele = Telemetry(s=s, dq=np.array(dq),
+                         error_angle_rad=2.0 * math.atan2(math.sqrt(x * x + y * y + z * z),
+                                                          abs(w)),
+                         T_body=np.array(T_body), J_hat=J_hat, tau_hat=tau_hat,
+                         saturated=np.array(saturated), adapting=adapting)
+        return ControlOutput(np.array(e_a), tele)

@@ -106,6 +106,90 @@ def clock(stamp_ns):
     return Clock(clock=time_msg(stamp_ns))
 
 
+def _set_stamp(stamp, stamp_ns):
+    stamp_ns = int(stamp_ns)
+    stamp.sec, stamp.nanosec = stamp_ns // NS_PER_S, stamp_ns % NS_PER_S
+
+
+class ReusedMessages:
+    """The plant's per-instant messages as one object per topic, refilled in place.
+
+    Building a message costs 2-13 us in rclpy (nested messages, covariance arrays), about a
+    third of the plant node's work per lockstep period; publishing copies the message into the
+    middleware at once, so one object per topic can be refilled and published again (as the
+    controller node does with its command). Each method returns that object with exactly the
+    content of the module function of the same name; the constant fields (frame ids, joint
+    names, covariances) are set once here. Hold on to a returned message only until the next
+    call of the same method.
+    """
+
+    def __init__(self, orientation_var, imu_data_gyro_var, gyro_var, accel_var, mag_var,
+                 frame_id=topics.IMU_FRAME):
+        """The covariance diagonals of the run: imu/data (orientation, rate, acceleration),
+        imu/data_raw (rate, acceleration) and imu/mag."""
+        self._wheels = joint_state(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self._imu_data = imu_data(0, _ZeroImu, orientation_var, imu_data_gyro_var, accel_var,
+                                  frame_id)
+        self._imu_raw = imu_raw(0, _ZeroImu, gyro_var, accel_var, frame_id)
+        self._mag = magnetic_field(0, _ZeroImu, mag_var, frame_id)
+        self._truth = ground_truth(0, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self._clock = clock(0)
+
+    def joint_state(self, stamp_ns, position_rad, velocity_rad_s):
+        """:func:`joint_state`, refilled."""
+        msg = self._wheels
+        _set_stamp(msg.header.stamp, stamp_ns)
+        msg.position = array.array('d', [float(x) for x in position_rad])
+        msg.velocity = array.array('d', [float(x) for x in velocity_rad_s])
+        return msg
+
+    def imu_data(self, stamp_ns, data):
+        """:func:`imu_data` with the covariances of the constructor, refilled."""
+        msg = self._imu_data
+        _set_stamp(msg.header.stamp, stamp_ns)
+        _quat(msg.orientation, data.q)
+        _vec(msg.angular_velocity, data.angular_velocity_rad_s)
+        _vec(msg.linear_acceleration, data.linear_acceleration_m_s2)
+        return msg
+
+    def imu_raw(self, stamp_ns, sample):
+        """:func:`imu_raw` with the covariances of the constructor, refilled."""
+        msg = self._imu_raw
+        _set_stamp(msg.header.stamp, stamp_ns)
+        _vec(msg.angular_velocity, sample.gyro_rad_s)
+        _vec(msg.linear_acceleration, sample.accel_m_s2)
+        return msg
+
+    def magnetic_field(self, stamp_ns, sample):
+        """:func:`magnetic_field` with the covariance of the constructor, refilled."""
+        msg = self._mag
+        _set_stamp(msg.header.stamp, stamp_ns)
+        _vec(msg.magnetic_field, sample.mag_T)
+        return msg
+
+    def ground_truth(self, stamp_ns, q, omega):
+        """:func:`ground_truth`, refilled."""
+        msg = self._truth
+        _set_stamp(msg.header.stamp, stamp_ns)
+        _quat(msg.pose.pose.orientation, q)
+        _vec(msg.twist.twist.angular, omega)
+        return msg
+
+    def clock(self, stamp_ns):
+        """:func:`clock`, refilled."""
+        msg = self._clock
+        _set_stamp(msg.clock, stamp_ns)
+        return msg
+
+
+class _ZeroImu:
+    """Placeholder contents for the first fill of :class:`ReusedMessages`."""
+
+    q = (1.0, 0.0, 0.0, 0.0)
+    angular_velocity_rad_s = linear_acceleration_m_s2 = gyro_rad_s = accel_m_s2 = mag_T = (
+        0.0, 0.0, 0.0)
+
+
 def diagnostics(name, level, message, hardware_id, values, stamp):
     """diagnostic_msgs/DiagnosticArray with one status (level 0..3, values: dict)."""
     return ac_conv.diagnostic_array(stamp, [ac_conv.status(name, int(level), message, values,

@@ -82,6 +82,9 @@ class PlantNode(Node):
         self.cfg = self._load_parameters()
         self.rt = SimRuntime(self.cfg)
         cfg = self.cfg
+        sens = self.rt.sensors
+        self.msgs = conv.ReusedMessages(sens.orientation_var, sens.imu_data_gyro_var,
+                                        sens.gyro_var, sens.accel_var, sens.mag_var)
         self.pub_raw = self.create_publisher(Imu, topics.IMU_RAW, topics.SENSOR_QOS)
         self.pub_mag = self.create_publisher(MagneticField, topics.IMU_MAG, topics.SENSOR_QOS)
         self.pub_wheels = self.create_publisher(JointState, topics.WHEELS_STATE,
@@ -218,12 +221,11 @@ class PlantNode(Node):
         """Publish one instant. What the controller waits for goes first (the critical path of a
         lockstep period): wheels/state and imu/data, or the raw IMU samples when an estimator
         makes imu/data; ground truth and /clock last."""
-        sens = self.rt.sensors
-        wheels = conv.joint_state(snap.stamp_ns, snap.wheel_position_rad,
+        msgs = self.msgs          # one message object per topic, refilled (~30 us per period)
+        wheels = msgs.joint_state(snap.stamp_ns, snap.wheel_position_rad,
                                   snap.wheel_velocity_rad_s)
         if self.pub_imu_data is not None and snap.imu_data is not None:
-            imu = conv.imu_data(snap.stamp_ns, snap.imu_data, sens.orientation_var,
-                                sens.imu_data_gyro_var, sens.accel_var)
+            imu = msgs.imu_data(snap.stamp_ns, snap.imu_data)
             self.pub_wheels.publish(wheels)      # both built first: they leave back to back
             self.pub_imu_data.publish(imu)
             wheels = None
@@ -232,15 +234,14 @@ class PlantNode(Node):
         mag_heard = self.pub_mag.get_subscription_count() > 0
         for stamp_ns, sample in snap.imu_raw:
             if raw_heard:
-                self.pub_raw.publish(conv.imu_raw(stamp_ns, sample, sens.gyro_var,
-                                                  sens.accel_var))
+                self.pub_raw.publish(msgs.imu_raw(stamp_ns, sample))
             if sample.mag_new and mag_heard:
-                self.pub_mag.publish(conv.magnetic_field(stamp_ns, sample, sens.mag_var))
+                self.pub_mag.publish(msgs.magnetic_field(stamp_ns, sample))
         if wheels is not None:
             self.pub_wheels.publish(wheels)
-        self.pub_truth.publish(conv.ground_truth(snap.stamp_ns, snap.q, snap.omega))
+        self.pub_truth.publish(msgs.ground_truth(snap.stamp_ns, snap.q, snap.omega))
         if self.pub_clock is not None:
-            self.pub_clock.publish(conv.clock(snap.stamp_ns))
+            self.pub_clock.publish(msgs.clock(snap.stamp_ns))
         self._stamp_ns = snap.stamp_ns
 
     def _publish_diagnostics(self):

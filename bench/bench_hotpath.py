@@ -1,0 +1,266 @@
+"""CPU cost of one lockstep period on the critical path, in process and without DDS.
+
+The Fig. 6 scenario (adaptive-sliding, J_hat(0) = 10 J, harmonic disturbance) as the graph runs
+it, plant and controller coupled in a closed loop, each part timed per period:
+
+* plant ``SimRuntime.command`` (parse, hold, RK4 period, GY-80 + encoder sampling, snapshot),
+  with the sensor model as ``bench_graph`` section 3 runs it (noise and encoder quantisation
+  off) and as the main job runs it (GY-80 noise, bias, quantisation, encoder quantisation on);
+* the plant node's message building of one instant (wheels/state, imu/data, ground truth,
+  /clock; ``sim_plant.nodes.conversions``);
+* the controller: unpacking and checking imu/data and wheels/state (the node's
+  ``conversions`` and ``input_checks``), then ``ControllerRuntime.on_attitude / on_wheels /
+  step``.
+
+Old and new side by side in the same run: the worker runs once on the checked-out ``src/`` and
+once on a copy of ``src/`` at ``BASE`` (``git archive``, put first on ``PYTHONPATH``, which
+wins over the editable installs), alternating. The commands of both are compared: the
+optimisation must not change the results beyond float rounding.
+
+    .venv/bin/python bench/bench_hotpath.py              # old vs new table
+    .venv/bin/python bench/bench_hotpath.py --profile plant|controller   # cProfile, this tree
+"""
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.normpath(os.path.join(HERE, '..'))
+BASE = '7fd5802'          # the commit before the hot-path work
+PACKAGES = ('attitude_control', 'sim_plant', 'testbed_bringup', 'testbed_drivers')
+N_PERIODS = 3000          # 30 s of the scenario per run
+REPEATS = 3
+
+
+# ---------------------------------------------------------------------------- worker
+def build(noise):
+    """(SimRuntime, ControllerRuntime) of Fig. 6 as the graph builds them."""
+    try:
+        from attitude_control.controller_params import PARAMETERS, build_runtime
+    except ImportError:                          # before the parameters left the node module
+        from attitude_control.nodes.controller_node import PARAMETERS, build_runtime
+    from sim_plant import ros_params
+    from sim_plant.sim_runtime import SimRuntime
+    from testbed_bringup.graph_params import controller_params, plant_params
+    from testbed_bringup.scenario_config import load_scenario
+    sc = load_scenario(os.path.join(REPO, 'config', 'scenarios', 'fig6.yaml'))
+    pvalues = ros_params.defaults()
+    pvalues.update(plant_params(sc, noise=noise, seed=7))
+    rt = SimRuntime(ros_params.load(pvalues))
+    cvalues = {name: spec[0] for name, spec in PARAMETERS.items()}
+    cvalues.update(controller_params(sc))
+    ctl, _ = build_runtime(cvalues)
+    return rt, ctl
+
+
+def closed_loop(noise, n, timed=True):
+    """Run n periods; per-period ns of each part and the commands sent."""
+    from attitude_control.input_checks import check_attitude, check_wheels
+    from attitude_control.nodes import conversions as cconv, topics
+    from attitude_control.runtime import finite_or_zero
+    from sim_plant.nodes import conversions as pconv
+    rt, ctl = build(noise)
+    sens = rt.sensors
+    clock = time.perf_counter_ns
+    parts = {'plant_step': [], 'plant_msgs': [], 'ctl_checks': [], 'ctl_runtime': []}
+    commands = []
+    rt.lockstep_poll(0.0, True)
+    snap = rt.lockstep_poll(10.0, True)
+    frames = ('imu_link', 'base_link')
+    wall = 10.0
+    if hasattr(pconv, 'ReusedMessages'):        # what the plant node builds with
+        msgs = pconv.ReusedMessages(sens.orientation_var, sens.imu_data_gyro_var,
+                                    sens.gyro_var, sens.accel_var, sens.mag_var)
+        build_wheels, build_truth, build_clock = (msgs.joint_state, msgs.ground_truth,
+                                                  msgs.clock)
+
+        def build_imu(stamp_ns, data):
+            return msgs.imu_data(stamp_ns, data)
+    else:
+        build_wheels, build_truth, build_clock = (pconv.joint_state, pconv.ground_truth,
+                                                  pconv.clock)
+
+        def build_imu(stamp_ns, data):
+            return pconv.imu_data(stamp_ns, data, sens.orientation_var, sens.imu_data_gyro_var,
+                                  sens.accel_var)
+    for k in range(n + 1):
+        t0 = clock()
+        wheels = build_wheels(snap.stamp_ns, snap.wheel_position_rad, snap.wheel_velocity_rad_s)
+        imu = build_imu(snap.stamp_ns, snap.imu_data)
+        build_truth(snap.stamp_ns, snap.q, snap.omega)
+        build_clock(snap.stamp_ns)
+        t1 = clock()
+        stamp, frame, xyzw, omega = cconv.imu_fields(imu)
+        q, w = check_attitude(xyzw, omega, frame, frames, 1e-3)
+        wstamp, names, velocity = cconv.wheel_fields(wheels)
+        Omega = check_wheels(names, velocity, topics.WHEEL_NAMES)
+        t2 = clock()
+        ctl.on_attitude(stamp, q, w, stamp)
+        ctl.on_wheels(wstamp, Omega, wstamp)
+        r = ctl.step(stamp)
+        cmd = finite_or_zero(r.e_a)
+        t3 = clock()
+        commands.append(cmd)
+        if k == n:
+            break
+        wall += 0.01
+        res = rt.command(cmd, wall)
+        t4 = clock()
+        snap = res.snapshot
+        parts['plant_msgs'].append(t1 - t0)
+        parts['ctl_checks'].append(t2 - t1)
+        parts['ctl_runtime'].append(t3 - t2)
+        parts['plant_step'].append(t4 - t3)
+    final = {'q': [float(x) for x in snap.q], 'omega': [float(x) for x in snap.omega],
+             'Omega': [float(x) for x in snap.Omega],
+             'J_hat': [float(x) for x in r.J_hat.ravel()],
+             'tau_hat': [float(x) for x in r.tau_hat],
+             'wheel_position': [float(x) for x in snap.wheel_position_rad],
+             'imu_gyro': [float(x) for x in snap.imu_raw[-1][1].gyro_rad_s],
+             'imu_mag': [float(x) for x in snap.imu_raw[-1][1].mag_T]}
+    return parts, commands, final
+
+
+def worker(n, repeats):
+    out = {'src': os.path.dirname(__import__('sim_plant').__path__[0])}
+    closed_loop(False, 50)                       # warm-up: numba cache, imports
+    for noise in (False, True):
+        best = {}
+        for _ in range(repeats):
+            parts, commands, final = closed_loop(noise, n)
+            for name, v in parts.items():
+                med = statistics.median(v) / 1e3
+                mean = statistics.fmean(v) / 1e3
+                b = best.get(name)
+                if b is None or med < b[0]:
+                    best[name] = (med, mean)
+        out['noise' if noise else 'ideal'] = {'us': best, 'commands': commands, 'final': final}
+    print(json.dumps(out))
+
+
+def profile(which, n):
+    import cProfile
+    import pstats
+    rt, ctl = build(False)
+    closed_loop(False, 50)
+    parts, commands, _ = closed_loop(False, 10)
+    if which == 'plant':
+        rt.lockstep_poll(0.0, True)
+        rt.lockstep_poll(10.0, True)
+        cmds = commands * (n // len(commands) + 1)
+        pr = cProfile.Profile()
+        pr.enable()
+        for k in range(n):
+            rt.command(cmds[k], 10.0 + 0.01 * k)
+        pr.disable()
+    else:
+        from attitude_control.input_checks import check_attitude, check_wheels
+        rt.lockstep_poll(0.0, True)
+        snap = rt.lockstep_poll(10.0, True)
+        x, y, z, w = snap.q[1], snap.q[2], snap.q[3], snap.q[0]
+        q, om = check_attitude((x, y, z, w), tuple(snap.omega), 'imu_link', (), 1e-3)
+        Om = check_wheels(['wheel_x', 'wheel_y', 'wheel_z'], list(snap.Omega),
+                          ('wheel_x', 'wheel_y', 'wheel_z'))
+        pr = cProfile.Profile()
+        pr.enable()
+        for k in range(n):
+            t = 0.01 * k
+            ctl.on_attitude(t, q, om, t)
+            ctl.on_wheels(t, Om, t)
+            ctl.step(t)
+        pr.disable()
+    pstats.Stats(pr).sort_stats('tottime').print_stats(25)
+
+
+# ---------------------------------------------------------------------------- driver
+def base_tree(tmp):
+    """A copy of src/ at BASE, extracted with git archive (no worktree, no checkout)."""
+    tar_path = os.path.join(tmp, 'base.tar')
+    with open(tar_path, 'wb') as f:
+        subprocess.run(['git', '-C', REPO, 'archive', BASE, 'src'], stdout=f, check=True)
+    with tarfile.open(tar_path) as tar:
+        tar.extractall(tmp, filter='data')
+    return os.path.join(tmp, 'src')
+
+
+def run_worker(src, n, repeats, numba_cache=None):
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(os.path.join(src, p) for p in PACKAGES)
+    if numba_cache:
+        env['NUMBA_CACHE_DIR'] = numba_cache
+    proc = subprocess.run([sys.executable, os.path.abspath(__file__), '--worker', '-n', str(n),
+                           '--repeats', str(repeats)], env=env, capture_output=True,
+                          text=True, check=False)
+    if proc.returncode != 0:
+        raise SystemExit(f'worker on {src} failed:\n{proc.stderr}')
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def max_rel_diff(a, b):
+    worst = 0.0
+    for x, y in zip(a, b):
+        scale = max(abs(x), abs(y), 1e-300)
+        worst = max(worst, abs(x - y) / scale if scale > 1e-9 else abs(x - y))
+    return worst
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--worker', action='store_true', help=argparse.SUPPRESS)
+    ap.add_argument('--profile', choices=('plant', 'controller'))
+    ap.add_argument('-n', type=int, default=N_PERIODS, help='periods per run')
+    ap.add_argument('--repeats', type=int, default=REPEATS)
+    args = ap.parse_args()
+    if args.worker:
+        return worker(args.n, args.repeats)
+    if args.profile:
+        return profile(args.profile, args.n)
+    with tempfile.TemporaryDirectory(prefix='hotpath_base_') as tmp:
+        base_src = base_tree(tmp)
+        new_src = os.path.join(REPO, 'src')
+        runs = {'old': [], 'new': []}
+        for _ in range(2):                        # alternate: machine load hits both alike
+            runs['old'].append(run_worker(base_src, args.n, args.repeats,
+                                          os.path.join(tmp, 'numba_cache')))
+            runs['new'].append(run_worker(new_src, args.n, args.repeats))
+    print(f'Fig. 6 closed loop in process, {args.n} periods x {args.repeats} runs x 2 rounds; '
+          f'us per period, median (mean) of the best run')
+    print(f'  old = {BASE}, imported from {runs["old"][0]["src"]}')
+    print(f'  new = this checkout, imported from {runs["new"][0]["src"]}')
+    labels = {'plant_step': 'plant: command -> snapshot (step + GY-80 + encoders)',
+              'plant_msgs': 'plant: build wheels/state, imu/data, truth, clock',  # noqa: E501
+              'ctl_checks': 'controller: unpack + check inputs (not changed)',
+              'ctl_runtime': 'controller: on_attitude/on_wheels/step'}
+    for mode, title in (('ideal', 'sensors ideal (bench_graph section 3)'),
+                        ('noise', 'GY-80 noise + encoder quantisation (main job)')):
+        print(f'  {title}')
+        totals = {'old': 0.0, 'new': 0.0}
+        for part, label in labels.items():
+            row = {}
+            for which in ('old', 'new'):
+                med, mean = min((r[mode]['us'][part] for r in runs[which]),
+                                key=lambda mm: mm[0])
+                row[which] = (med, mean)
+                totals[which] += med
+            (mo, ao), (mn, an) = row['old'], row['new']
+            print(f'    {label:55s} old {mo:7.1f} ({ao:6.1f})  new {mn:7.1f} ({an:6.1f})  '
+                  f'x{mo / mn:4.2f}')
+        print(f'    {"sum of medians":55s} old {totals["old"]:7.1f}           new '
+              f'{totals["new"]:7.1f}           x{totals["old"] / totals["new"]:4.2f}')
+        old, new = runs['old'][0][mode], runs['new'][0][mode]
+        flat_old = [v for c in old['commands'] for v in c]
+        flat_new = [v for c in new['commands'] for v in c]
+        d_cmd = max_rel_diff(flat_old, flat_new)
+        d_fin = max(max_rel_diff(old['final'][k], new['final'][k]) for k in old['final'])
+        print(f'    same results: max relative difference of the {len(old["commands"])} '
+              f'commands {d_cmd:.2e}, of the final state / estimates / readings {d_fin:.2e}')
+
+
+if __name__ == '__main__':
+    main()
