@@ -1,0 +1,75 @@
+"""Lockstep Fig. 6 over DDS (bench_graph section 3, LeanExecutor), old tree vs this tree,
+alternating in one run so machine load hits both alike.
+
+``old`` is ``src/`` at ``bench_hotpath.BASE`` (git archive, first on ``PYTHONPATH``; the node
+processes inherit it), ``new`` the checkout. Each run prints the loop's wall time (first to last
+period) and its speed in x real time.
+
+    .venv/bin/python bench/bench_hotpath_lockstep.py [--rounds 2]
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import bench_hotpath as hp  # noqa: E402
+
+RUN = r"""
+import json, os, sys, tempfile, time
+os.environ['ATTITUDE_EXECUTOR'] = 'lean'
+from testbed_bringup.graph_run import run_graph
+from testbed_bringup.scenario_config import load_scenario
+import sim_plant
+with tempfile.TemporaryDirectory() as tmp:
+    t0 = time.perf_counter()
+    res = run_graph(load_scenario(sys.argv[1]), workdir=tmp, record=False, progress=False)
+    wall = time.perf_counter() - t0
+g = res.metrics['graph']
+print(json.dumps({'src': sim_plant.__path__[0], 'wall': wall, 'loop': g['loop_wall_s'],
+                  'lost': g['periods_lost'], 'steps': res.steps,
+                  'rms': [res.metrics['axes'][a]['rms_deg'] for a in ('roll', 'pitch', 'yaw')]}))
+"""
+
+
+def run(src, numba_cache=None):
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(os.path.join(src, p) for p in hp.PACKAGES)
+    env.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if numba_cache:
+        env['NUMBA_CACHE_DIR'] = numba_cache
+    fig6 = os.path.join(hp.REPO, 'config', 'scenarios', 'fig6.yaml')
+    proc = subprocess.run([sys.executable, '-c', RUN, fig6], env=env, capture_output=True,
+                          text=True, check=False)
+    if proc.returncode != 0:
+        raise SystemExit(f'run on {src} failed:\n{proc.stderr[-3000:]}')
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--rounds', type=int, default=2)
+    args = ap.parse_args()
+    out = {'old': [], 'new': []}
+    with tempfile.TemporaryDirectory(prefix='hotpath_base_') as tmp:
+        base_src = hp.base_tree(tmp)
+        for _ in range(args.rounds):
+            out['old'].append(run(base_src, os.path.join(tmp, 'numba_cache')))
+            out['new'].append(run(os.path.join(hp.REPO, 'src')))
+    print(f'lockstep Fig. 6 over DDS, LeanExecutor, 100 s at 100 Hz; old = {hp.BASE}, '
+          'new = this checkout, alternating')
+    for which in ('old', 'new'):
+        for r in out[which]:
+            print(f'   {which}: loop {r["loop"]:6.2f} s ({100 / r["loop"]:5.1f}x real time), '
+                  f'{r["wall"]:6.2f} s incl. start-up; periods lost {r["lost"]}; RMS '
+                  f'{", ".join(f"{x:.6f}" for x in r["rms"])} deg')
+    same = all(a['rms'] == b['rms'] for a in out['old'] for b in out['new'])
+    print(f'   RMS errors of old and new identical: {same}')
+
+
+if __name__ == '__main__':
+    main()
