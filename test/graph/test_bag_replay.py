@@ -1,5 +1,6 @@
 """Record a graph run as a rosbag2 bag (rosbags, MCAP, metadata v9), read it back, and replay
-its inputs into a fresh controller node: the replayed commands equal the recorded ones."""
+its inputs into a fresh controller node over DDS: the node's commands equal the recorded ones,
+and equal the deterministic replay harness's (testbed_bringup.bags.replay)."""
 import pathlib
 import time
 
@@ -12,12 +13,18 @@ from std_msgs.msg import Float64MultiArray
 
 from attitude_control.nodes import topics
 from ros_helpers import NodeProcess, Probe, wait_until
-from testbed_bringup.bag import read_messages, read_raw
+from testbed_bringup.bags.reader import open_bag
+from testbed_bringup.bags.replay import replay
 from testbed_bringup.graph_run import run_graph
 from testbed_bringup.scenario_config import load_scenario
 
 FIG6 = pathlib.Path(__file__).resolve().parents[2] / 'config' / 'scenarios' / 'fig6.yaml'
 N = 150                 # periods recorded (1.5 s of simulated time)
+
+
+def read_messages(path, topics=None, decode=True):
+    with open_bag(path) as bag:
+        return bag.read(topics, decode=decode)
 
 
 def stamp_ns(msg):
@@ -56,7 +63,7 @@ def test_bag_is_rosbag2_mcap_and_decodes(recorded):
 def test_replayed_inputs_reproduce_the_recorded_commands(recorded):
     bag = recorded / 'bag'
     decoded = read_messages(bag, ['/imu/data', '/wheels/state', '/clock'])
-    raw = read_raw(bag, ['/imu/data', '/wheels/state', '/clock'])
+    raw = read_messages(bag, ['/imu/data', '/wheels/state', '/clock'], decode=False)
     by_stamp = {}
     for (topic, _, msg), (_, _, data) in zip(decoded, raw):
         ns = msg.clock.sec * 10 ** 9 + msg.clock.nanosec if topic == '/clock' else stamp_ns(msg)
@@ -91,3 +98,7 @@ def test_replayed_inputs_reproduce_the_recorded_commands(recorded):
     assert len(replayed) == N + 1
     np.testing.assert_allclose(np.array(replayed), np.array(recorded_cmds[:N + 1]), rtol=0,
                                atol=1e-12)
+    with open_bag(bag) as b:                     # the harness computes what the node did
+        res = replay(b)
+    assert res.ok, res.summary()
+    np.testing.assert_allclose(res.computed[:N + 1], np.array(replayed), rtol=0, atol=1e-12)

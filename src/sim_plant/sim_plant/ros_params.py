@@ -106,9 +106,10 @@ PARAMETERS = {
     'lockstep.resend_period_s': P(0.5, 'double', 'Lockstep: the t0 state is re-published at '
                                   'this wall period until the first command arrives, s',
                                   0.01, 60.0),
-    'lockstep.wait_for_subscribers': P('', 'string', 'Lockstep: comma-separated topics that '
-                                       'must also have a subscriber before t0 goes out (e.g. '
-                                       'a monitor or a recorder that must not miss it)'),
+    'lockstep.wait_for_subscribers': P('', 'string', 'Comma-separated topics that must also '
+                                       'have a subscriber before t0 goes out (e.g. a monitor '
+                                       'or a recorder that must not miss it); in realtime '
+                                       'mode too, where the clock then starts once they do'),
     # --- sensors
     'sensors.noise': P(True, 'bool', 'GY-80 errors on (bias, drift, noise); false: ideal '
                        'sensors (quantisation of the IMU registers remains)'),

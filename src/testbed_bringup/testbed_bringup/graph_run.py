@@ -142,7 +142,7 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
                 raise GraphError(f'the controller did not appear on the graph (logs in {workdir})')
         procs.append(NodeProcess('sim_plant', 'plant', [pfile],
                                  log_path=os.path.join(workdir, 'plant.log')))
-        last_progress, last_t, last_change = 0.0, -1.0, time.monotonic()
+        last_progress, last_t, last_change = 0.0, (-1.0, -1), time.monotonic()
         while monitor.next_k <= scenario.simulation.n_steps:
             if batched:
                 # The monitor's readers are deep (2000 samples): it wakes every 5 ms and drains
@@ -153,15 +153,16 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
             else:      # rclpy's executor runs one callback per spin_once
                 executor.spin_once(timeout_sec=0.05)
             now = time.monotonic()
-            if monitor.t_latest > last_t:
-                last_t, last_change = monitor.t_latest, now
+            if (monitor.t_latest, monitor.next_k) > last_t:     # new data, or a tick joined
+                last_t, last_change = (monitor.t_latest, monitor.next_k), now
             for p in procs:
                 if not p.alive():
                     raise GraphError(f'the {p.name} node exited (code {p.proc.returncode}):\n'
                                      f'{p.log_tail()}')
             if now - last_change > stall_timeout_s:
                 raise GraphError(f'no progress for {stall_timeout_s:g} s at t = '
-                                 f'{monitor.t_latest:.2f} s (logs in {workdir})')
+                                 f'{monitor.t_latest:.2f} s; {monitor.waiting_for()} '
+                                 f'(logs in {workdir})')
             if progress and monitor.t_latest >= last_progress + 10.0:
                 last_progress = 10.0 * math.floor(monitor.t_latest / 10.0)
                 rtf = monitor.t_latest / max(time.perf_counter() - t_wall0, 1e-9)

@@ -123,6 +123,14 @@ class TickJoiner:
         v = msg.vector
         self.tau_hat = np.array([v.x, v.y, v.z])
 
+    def waiting_for(self):
+        """What the next period to join still lacks (for a stall message)."""
+        tick = self.pending.get(self.next_k)
+        if tick is None:
+            return f'period {self.next_k}: nothing received yet'
+        missing = [f for f in self.required if getattr(tick, f) is None]
+        return f'period {self.next_k} lacks {", ".join(missing) or "nothing"}'
+
     def _flush(self):
         """Feed complete ticks to the metrics, in order.
 
@@ -133,6 +141,13 @@ class TickJoiner:
         while True:
             tick = self.pending.get(self.next_k)
             if tick is None:
+                # nothing of this period came (a run joined late, a lost burst): skip it once
+                # every required topic has delivered a later one
+                if self.pending and all(self.seen.get(f, -1) > self.next_k
+                                        for f in self.required):
+                    self.skipped += 1
+                    self.next_k += 1
+                    continue
                 return
             missing = [f for f in self.required if getattr(tick, f) is None]
             if missing:

@@ -210,6 +210,8 @@ class PlantNode(Node):
             self._publish_diagnostics()
 
     def _on_realtime_tick(self):
+        if not self.rt.started and self.cfg.wait_for_subscribers and not self._graph_ready():
+            return                  # a recorder or monitor asked not to miss t0 (see params)
         snap = self.rt.realtime_tick(time.monotonic())
         if snap is not None:
             self._publish(snap)

@@ -61,24 +61,81 @@ class _Cursor:
         return sec + nanosec * 1e-9, self.string()
 
 
+def _pad(pos, n):
+    """Padding before a field of size ``n`` at byte ``pos`` (counted from the message start,
+    alignment from the end of the 4-byte header)."""
+    return -(pos - 4) % n
+
+
+_U32 = {'<': struct.Struct('<I'), '>': struct.Struct('>I')}
+_STAMP = {'<': struct.Struct('<iII'), '>': struct.Struct('>iII')}   # sec, nanosec, len(frame)
+
+
+def _header(raw, e):
+    """(stamp s, frame_id, position after the header) of a message starting with a Header."""
+    if len(raw) < 16:
+        raise CdrError(f'message ends at byte {len(raw)}, needs 16')
+    sec, nanosec, n = _STAMP[e].unpack_from(raw, 4)
+    end = 16 + n
+    if n == 0 or end > len(raw):
+        raise CdrError(f'bad string length {n} at byte 12')
+    return sec + nanosec * 1e-9, bytes(raw[16:end - 1]).decode('utf-8'), end
+
+
+_IMU = {e: struct.Struct(e + '4d72x3d') for e in '<>'}   # orientation, covariance, rates
+
+
 def imu_fields(raw):
     """(stamp s, frame_id, orientation xyzw, angular velocity) of a sensor_msgs/Imu."""
-    c = _Cursor(raw)
-    stamp, frame = c.header()
-    o = c.unpack('4d', 32, 8)
-    c.unpack('9d', 72, 8)
-    w = c.unpack('3d', 24, 8)
-    return stamp, frame, o, w
+    e = _endian(raw)
+    stamp, frame, pos = _header(raw, e)
+    pos += _pad(pos, 8)
+    if pos + 128 > len(raw):
+        raise CdrError(f'message ends at byte {len(raw)}, needs {pos + 128}')
+    v = _IMU[e].unpack_from(raw, pos)
+    return stamp, frame, v[:4], v[4:]
+
+
+def _doubles_at(raw, e, pos, what):
+    """(list of float64, position after) of a sequence<double> whose count is at ``pos``."""
+    pos += _pad(pos, 4)
+    if pos + 4 > len(raw):
+        raise CdrError(f'message ends at byte {len(raw)}, needs {pos + 4} ({what})')
+    (n,) = _U32[e].unpack_from(raw, pos)
+    pos += 4
+    if n:
+        pos += _pad(pos, 8)
+    end = pos + 8 * n
+    if end > len(raw):
+        raise CdrError(f'message ends at byte {len(raw)}, needs {end} ({what})')
+    return list(struct.unpack_from(f'{e}{n}d', raw, pos)), end
 
 
 def joint_state_fields(raw):
     """(stamp s, names, velocities) of a sensor_msgs/JointState."""
-    c = _Cursor(raw)
-    stamp, _ = c.header()
-    (n,) = c.unpack('I', 4, 4)
-    names = [c.string() for _ in range(n)]
-    c.doubles()                           # position
-    return stamp, names, c.doubles()
+    e = _endian(raw)
+    stamp, _, pos = _header(raw, e)
+    u32 = _U32[e]
+    size = len(raw)
+    pos += _pad(pos, 4)
+    if pos + 4 > size:
+        raise CdrError(f'message ends at byte {size}, needs {pos + 4} (name)')
+    (n,) = u32.unpack_from(raw, pos)
+    pos += 4
+    names = []
+    for _ in range(n):
+        pos += _pad(pos, 4)
+        if pos + 4 > size:
+            raise CdrError(f'message ends at byte {size}, needs {pos + 4} (name)')
+        (k,) = u32.unpack_from(raw, pos)
+        end = pos + 4 + k
+        if k == 0 or end > size:
+            raise CdrError(f'bad string length {k} at byte {pos}')
+        names.append(bytes(raw[pos + 4:end - 1]).decode('utf-8'))
+        pos = end
+    _, pos = _doubles_at(raw, e, pos, 'position')
+    velocity, _ = _doubles_at(raw, e, pos, 'velocity')
+    return stamp, names, velocity
 
 
 def float64_array_data(raw):

@@ -1,0 +1,167 @@
+"""Benchmarks of issue 6: the replay harness's speed and the player's timing.
+
+    .venv/bin/python bench/bench_bags.py [--quick]
+
+1. Replay harness (``testbed_bringup.bags.replay``) on a 100 s, 100 Hz bag of the Fig. 6 run
+   (the graph, lockstep, ideal sensors, the whole topic contract recorded, as the main job
+   does), and on the same run with only the controller's topics. Target: 200x real time.
+   Baseline in the same run: the same replay with every message decoded by rosbags' generic
+   deserializer (what the harness would cost without ``cdr_fields``).
+2. Player at rate 1 (``testbed-play``), into a recorder in another process (``testbed-record``),
+   on a live bag (the graph with the plant in real-time mode, 10 s). Timing error = publication
+   time minus due time, from the player; and the recorder's reception times against the
+   original bag's. Target: p99 <= 1 ms. Baseline in the same run: a bare Python loop sleeping
+   to the same due times without publishing (the timer floor of this machine).
+"""
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FIG6 = os.path.join(REPO, 'config', 'scenarios', 'fig6.yaml')
+CONTROLLER_TOPICS = ['imu/data', 'wheels/state', 'wheels/voltage_cmd']
+
+
+def make_bag(path, duration_s, realtime=False, topics=None):
+    from testbed_bringup.graph_run import run_graph
+    from testbed_bringup.scenario_config import load_scenario
+    sc = load_scenario(FIG6)
+    sc.simulation.duration_s = duration_s
+    sc.simulation.transient_s = min(sc.simulation.transient_s, duration_s / 2)
+    run_graph(sc, record=False, progress=False, bag_path=path, bag_topics=topics,
+              plant_overrides={'time_mode': 'realtime'} if realtime else None)
+    return path
+
+
+def decoded_replay(bag):
+    """The harness's loop with rosbags decoding every message (the baseline)."""
+    from attitude_control.controller_inputs import ControllerInputs
+    from attitude_control.controller_params import build_runtime, parameter_values
+    from attitude_control.runtime import finite_or_zero
+    from testbed_bringup.bags.replay import bag_parameters, WHEEL_NAMES
+    values = parameter_values(bag_parameters(bag))
+    runtime, _ = build_runtime(values)
+    inputs = ControllerInputs(runtime, values['imu_frame_ids'],
+                              values['quaternion_norm_tolerance'], WHEEL_NAMES)
+    out = []
+    for topic, _, msg in bag.messages(['/imu/data', '/wheels/state', '/wheels/voltage_cmd']):
+        if topic == '/wheels/voltage_cmd':
+            continue
+        st = msg.header.stamp
+        stamp = st.sec + st.nanosec * 1e-9
+        if topic == '/imu/data':
+            o, w = msg.orientation, msg.angular_velocity
+            inputs.imu(stamp, msg.header.frame_id, (o.x, o.y, o.z, o.w), (w.x, w.y, w.z), stamp)
+        else:
+            inputs.wheels(stamp, list(msg.name), list(msg.velocity), stamp)
+        action, t = inputs.sim_action()
+        if action == 'step':
+            inputs.ticked(t)
+            out.append(finite_or_zero(runtime.step(t).e_a))
+    return out
+
+
+def bench_replay(tmp, duration_s, rounds):
+    from testbed_bringup.bags.reader import open_bag
+    from testbed_bringup.bags.replay import replay
+    full = make_bag(os.path.join(tmp, 'full'), duration_s)
+    lean = make_bag(os.path.join(tmp, 'lean'), duration_s, topics=CONTROLLER_TOPICS)
+    print(f'\n1. Replay harness, {duration_s:g} s at 100 Hz, best of {rounds} (interleaved)')
+    rows = {'harness, whole contract bag': [], 'harness, controller topics only': [],
+            'baseline: rosbags decoding, whole contract bag': []}
+    for _ in range(rounds):
+        with open_bag(full) as bag:
+            t = time.perf_counter()
+            res = replay(bag)
+            rows['harness, whole contract bag'].append(time.perf_counter() - t)
+            assert res.ok, res.summary()
+            t = time.perf_counter()
+            base = decoded_replay(bag)
+            rows['baseline: rosbags decoding, whole contract bag'].append(
+                time.perf_counter() - t)
+            assert np.array_equal(np.array(base), res.computed[:len(base)])
+        with open_bag(lean) as bag:
+            t = time.perf_counter()
+            assert replay(bag).ok
+            rows['harness, controller topics only'].append(time.perf_counter() - t)
+    with open_bag(full) as bag:
+        n_msgs = bag.message_count
+    print(f'   ({res.compared} commands reproduced, max |dV| {res.max_abs_diff_V:g} V; the '
+          f'whole bag holds {n_msgs} messages)')
+    for name, ts in rows.items():
+        best = min(ts)
+        print(f'   {name:48s} {best:6.3f} s  {duration_s / best:6.0f}x real time')
+
+
+def percentiles(x_ms):
+    return ' / '.join(f'{v:.3f}' for v in np.percentile(x_ms, [50, 99, 100]))
+
+
+def bare_sleep_loop(due_s):
+    """Lateness (s) of a bare loop sleeping to the due times, as the player does."""
+    from attitude_control.nodes.runner import tune_process_for_latency
+    from testbed_bringup.nodes.bag_player import Player
+    tune_process_for_latency()
+    t0 = time.perf_counter() + 0.01
+    late = []
+    for d in due_s:
+        Player._sleep_until(t0 + d)
+        late.append(time.perf_counter() - (t0 + d))
+    return np.array(late)
+
+
+def bench_player(tmp, duration_s, rounds):
+    from testbed_bringup.bags.reader import open_bag
+    from testbed_bringup.bags import schedule
+    live = make_bag(os.path.join(tmp, 'live'), duration_s, realtime=True)
+    with open_bag(live) as bag:
+        msgs = bag.read(decode=False)
+        orig = {}
+        for topic, t, _ in msgs:
+            orig.setdefault(topic, []).append(t)
+    due = [d for d, *_ in schedule.build(msgs, 1.0).items]
+    print(f'\n2. Player at rate 1: live bag, {len(msgs)} messages over {due[-1]:.1f} s '
+          f'(lateness p50 / p99 / max, ms)')
+    for r in range(rounds):
+        late = bare_sleep_loop(due) * 1e3
+        print(f'   round {r + 1} baseline: bare sleep loop to the due times   {percentiles(late)}')
+        out = os.path.join(tmp, f'rec{r}')
+        env = dict(os.environ)
+        rec = subprocess.Popen([sys.executable, '-m', 'testbed_bringup.nodes.bag_recorder',
+                                '-o', out], env=env, stderr=subprocess.PIPE, text=True)
+        play = subprocess.run([sys.executable, '-m', 'testbed_bringup.nodes.bag_player', live,
+                               '--wait-for-subscribers', '20'], env=env, capture_output=True,
+                              text=True)
+        rec.send_signal(2)
+        rec.communicate(timeout=30)
+        line = play.stderr.strip().splitlines()[-1]
+        print(f'   round {r + 1} player (its own report): {line.split(";", 1)[1].strip()}')
+        with open_bag(out) as bag:
+            got = {}
+            for topic, t, _ in bag.messages(decode=False):
+                got.setdefault(topic, []).append(t)
+        a = np.concatenate([np.array(orig[k], float) for k in sorted(orig)])
+        b = np.concatenate([np.array(got[k], float) for k in sorted(orig)])
+        err = np.abs((b - a) - np.median(b - a)) * 1e-6
+        print(f'   round {r + 1} at the recorder vs the original bag            '
+              f'{percentiles(err)}')
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--quick', action='store_true', help='10 s replay bag, 1 round')
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory(prefix='bench_bags_') as tmp:
+        bench_replay(tmp, 10.0 if args.quick else 100.0, 1 if args.quick else 3)
+        bench_player(tmp, 3.0 if args.quick else 10.0, 1 if args.quick else 2)
+
+
+if __name__ == '__main__':
+    main()
