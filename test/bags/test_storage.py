@@ -213,9 +213,9 @@ def test_unknown_type_decodes_from_the_bags_own_definition(tmp_path):
 def test_writer_refuses_to_overwrite_and_unknown_types(bags):
     with pytest.raises(BagWriteError, match='exists'):
         BagWriter(bags['mcap'])
-    with BagWriter(Path(bags['tmp']) / 'w2') as w, pytest.raises(BagWriteError,
-                                                                match='not in the Jazzy'):
-        w.add_topic('/x', 'lab_msgs/msg/Nope')
+    with BagWriter(Path(bags['tmp']) / 'w2') as w:
+        with pytest.raises(BagWriteError, match='not in the Jazzy'):
+            w.add_topic('/x', 'lab_msgs/msg/Nope')
 
 
 def test_contract_covers_the_documented_topics():
