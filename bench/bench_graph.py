@@ -228,8 +228,22 @@ def timer_floor(seconds=10.0):
 
 
 def main():
+    import argparse
+    ap = argparse.ArgumentParser(description='issue 3 benchmarks')
+    ap.add_argument('--sections', default='1,2,3', help='which sections to run (default all)')
+    sections = set(ap.parse_args().sections.split(','))
     params = os.path.join(REPO, 'config', 'controller.yaml')
     b = Bench()
+    if '1' in sections:
+        section_latency(b, params)
+    if '2' in sections:
+        section_rate(b, params)
+    b.node.destroy_node()
+    if '3' in sections:
+        section_lockstep()
+
+
+def section_latency(b, params):
     print('1. latency imu/data -> wheels/voltage_cmd (ms), 1000 round trips each, interleaved;'
           " controller with the LeanExecutor and, as baseline, rclpy's SingleThreadedExecutor")
     res = {'echo': [], 'controller': [], 'echo (rclpy executor)': [],
@@ -262,14 +276,17 @@ def main():
         print(f'   {name} adds {added:.3f} ms at p99 ({added50:.3f} ms at p50) over {echo}; '
               'target <= 0.3 ms at p99')
 
+
+def section_rate(b, params):
     print('2. controller on its steady-clock timer at 400 Hz for 10 s (inputs at 400 Hz, '
           'telemetry every 4th period = 100 Hz); target: jitter p99 < 10 % of the period')
     for _ in range(2):                                 # interleaved with the baseline
         timer_floor()
         for name, kind in (('LeanExecutor', 'lean'), ('rclpy executor', 'standard')):
             rate(b, params, name, kind)
-    b.node.destroy_node()
 
+
+def section_lockstep():
     print('3. lockstep Fig. 6, 100 s at 100 Hz')
     sys.path.insert(0, os.path.join(REPO, 'src', 'testbed_bringup'))
     from testbed_bringup.graph_run import run_graph

@@ -15,7 +15,8 @@ would avoid it, but it hangs in the PyPI build of rclpy 7.1.6 even in a minimal 
 * hot -- subscriptions, timers, guard conditions: waited on in every ``spin_once`` with one
   reused wait set, and run directly (each subscription drained of every queued message);
 * cold -- services and waitables (the QoS-event handlers): polled with a zero-timeout wait
-  every ``cold_period_s`` (20 ms by default; the hot wait never blocks past the next poll), so
+  every ``cold_period_s`` (20 ms by default; the hot wait never blocks past the next poll;
+  a poll due less than ``cold_guard_s``, 1 ms, before a timer waits until that timer ran), so
   a parameter or arm request is answered within that time instead of within a microsecond.
 
 Callbacks must be plain functions (every callback of this suite is). Whatever it does not
@@ -41,9 +42,10 @@ WITH_INFO = Subscription.CallbackType.WithMessageInfo
 class LeanExecutor(SingleThreadedExecutor):
     """SingleThreadedExecutor with a direct, two-tier fast path for ``spin_once``."""
 
-    def __init__(self, *, context=None, cold_period_s=0.02):
+    def __init__(self, *, context=None, cold_period_s=0.02, cold_guard_s=0.001):
         super().__init__(context=context)
         self.cold_period_s = float(cold_period_s)
+        self.cold_guard_s = float(cold_guard_s)     # no cold poll this close before a timer
         self._next_cold = 0.0
         self._wait_sets = {}            # entity counts -> a reusable _rclpy.WaitSet
 
@@ -59,13 +61,31 @@ class LeanExecutor(SingleThreadedExecutor):
             return None
         now = time.monotonic()
         if now >= self._next_cold:
-            self._next_cold = now + self.cold_period_s
-            self._spin_cold(nodes)
+            soon = self._timer_due_within(nodes, self.cold_guard_s)
+            if soon is None:
+                self._next_cold = now + self.cold_period_s
+                self._spin_cold(nodes)
+            else:           # a timer is due: run it first, poll the cold tier right after
+                self._next_cold = now + soon + 1e-4
         limit = max(0.0, self._next_cold - time.monotonic())
         if timeout_sec is None or timeout_sec < 0 or timeout_sec > limit:
             timeout_sec = limit
         self._spin_hot(nodes, timeout_sec)
         return None
+
+    @staticmethod
+    def _timer_due_within(nodes, horizon_s):
+        """Seconds until the first timer due within ``horizon_s``, or None."""
+        first = None
+        for node in nodes:
+            for tmr in node._timers:
+                try:
+                    ns = tmr.time_until_next_call()
+                except InvalidHandle:
+                    continue
+                if ns is not None and ns < horizon_s * 1e9:
+                    first = ns if first is None else min(first, ns)
+        return None if first is None else max(first, 0) * 1e-9
 
     def _wait_set(self, n_subs, n_guards, n_timers, n_services, n_events):
         key = (n_subs, n_guards, n_timers, n_services, n_events)
