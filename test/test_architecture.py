@@ -66,6 +66,25 @@ def test_cores_do_not_import_ros(package):
     assert not bad, bad
 
 
+def test_bag_tools_are_pure():
+    # testbed_bringup.bags (reader, writer, replay, evaluator) and the joiner run anywhere: a
+    # bag is read, replayed and evaluated without rclpy or a ROS message package
+    bad = []
+    for path, mod in modules('testbed_bringup'):
+        if not (mod.startswith('testbed_bringup.bags') or mod == 'testbed_bringup.tick_join'):
+            continue
+        for name in imported(path, mod):
+            if name.split('.')[0] in ROS:
+                bad.append(f'{mod} imports {name}')
+    assert not bad, bad
+    code = ('import sys, testbed_bringup.bags.replay, testbed_bringup.bags.evaluate, '
+            'testbed_bringup.bags.writer; print(sorted(m for m in sys.modules if m in '
+            + repr(ROS) + '))')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == '[]', out
+
+
 def test_package_dependencies_have_no_cycles():
     allowed = {
         'attitude_control': set(),

@@ -23,6 +23,10 @@ from .scenario_cli import result_record
 from .scenario_config import load_scenario
 
 
+#: What the default bag directory holds (rosbags names the storage file after the directory).
+DEFAULT_BAG_FILES = {'metadata.yaml', 'bag.mcap', 'bag.db3'}
+
+
 def main(argv=None):
     """Entry point."""
     ap = argparse.ArgumentParser(prog='testbed-main', description=__doc__.split('\n')[0])
@@ -52,8 +56,8 @@ def main(argv=None):
     os.makedirs(args.out, exist_ok=True)
     bag = None if args.no_bag else (args.bag or os.path.join(args.out, 'bag'))
     if bag and os.path.exists(bag):
-        if args.bag is None and os.path.exists(os.path.join(bag, 'metadata.yaml')):
-            shutil.rmtree(bag)                     # the default bag of an earlier run
+        if args.bag is None and set(os.listdir(bag)) <= DEFAULT_BAG_FILES:
+            shutil.rmtree(bag)             # the default bag of an earlier (or an aborted) run
         else:
             print(f'error: {bag} exists already (a bag is never overwritten: choose another '
                   f'--bag)', file=sys.stderr)
