@@ -223,3 +223,28 @@ def test_contract_covers_the_documented_topics():
     for name, (msgtype, _) in contract.TOPICS.items():
         assert f'`{name.lstrip("/")}`' in doc or f'`{name}`' in doc, name
         assert msgtype in TS.types
+
+
+@pytest.mark.parametrize('kind', ['mcap', 'plain'])
+def test_fast_mcap_scan_equals_rosbags_message_for_message(bags, kind):
+    from rosbags.rosbag2 import Reader
+    from testbed_bringup.bags import mcap_scan
+    (f,) = bags[kind].glob('*.mcap')
+    with Reader(f) as r:
+        ref = [(c.topic, t, bytes(d)) for c, t, d in r.messages()]
+        ref_cmd = [(c.topic, t, bytes(d)) for c, t, d in
+                   r.messages(connections=[c for c in r.connections
+                                           if c.topic == '/wheels/voltage_cmd'])]
+    got = mcap_scan.raw_messages(f)
+    assert got is not None and len(got) == len(ref) == 2 * N + 1
+    assert [(t, topic, bytes(d)) for topic, t, d in got] == [(t, c, d) for c, t, d in ref]
+    assert [(topic, t, bytes(d)) for topic, t, d in
+            mcap_scan.raw_messages(f, {'/wheels/voltage_cmd'})] == ref_cmd
+
+
+def test_fast_mcap_scan_declines_what_it_cannot_read(bags):
+    from testbed_bringup.bags import mcap_scan
+    src = next(bags['plain'].glob('*.mcap'))
+    cut = bags['tmp'] / 'cut2.mcap'
+    cut.write_bytes(src.read_bytes()[:-100])       # no summary: rosbags' path reports it
+    assert mcap_scan.raw_messages(cut) is None

@@ -25,12 +25,14 @@ ZERO = np.zeros(3)
 @dataclass
 class RuntimeConfig:
     """Supervisor settings: input_timeout_s (s), wheel_speed_limit_rad_s, auto_arm, lam (1/s,
-    for telemetry while disarmed)."""
+    for telemetry while disarmed), euler_telemetry (the Euler-angle errors of each step, for
+    the node's telemetry; a replay that compares voltages only turns it off)."""
 
     input_timeout_s: float = 0.1
     wheel_speed_limit_rad_s: float = 1100.0
     auto_arm: bool = False
     lam: float = 1.0
+    euler_telemetry: bool = True    # compute StepResult.euler_error (off: left at zero)
 
 
 @dataclass
@@ -194,7 +196,8 @@ class ControllerRuntime:
             # (one construction with every field: the defaults would be built and replaced)
             result = StepResult(t=t, e_a=e, reference=ref, state=state, armed=armed,
                                 fault=fault, computed=True, s=tele.s,
-                                euler_error=euler_errors_321(q, ref.q_d),
+                                euler_error=(euler_errors_321(q, ref.q_d)
+                                             if self.config.euler_telemetry else ZERO.copy()),
                                 error_angle_rad=tele.error_angle_rad, J_hat=tele.J_hat,
                                 tau_hat=tele.tau_hat, saturated=tele.saturated,
                                 adapting=tele.adapting)

@@ -16,6 +16,7 @@ raises :class:`BagError` naming the file, what is wrong and what could be read. 
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from . import mcap_scan
 from .qos import from_profile
 from .typestore import jazzy
 
@@ -230,6 +231,11 @@ class Bag:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             if not conns:
                 continue
+            fast = mcap_scan.raw_messages(f, wanted) if f.suffix == '.mcap' else None
+            if fast is not None:                   # an intact MCAP file: the quick path
+                yield from self._scanned(f, fast, decode, read, undecodable, problems,
+                                         partial_ok)
+                continue
             try:
                 for conn, t, raw in reader.messages(connections=conns):
                     if decode:
@@ -256,6 +262,26 @@ class Bag:
                     raise BagError(f, text.split(': ', 1)[1], read) from exc
                 problems.append(text)
         self._check_counts(wanted, read, undecodable, problems, partial_ok)
+
+    def _scanned(self, f, messages, decode, read, undecodable, problems, partial_ok):
+        types = {name: info.msgtype for name, info in self.topics.items()}
+        for topic, t, raw in messages:
+            if decode:
+                try:
+                    msg = self.typestore.deserialize_cdr(raw, types[topic])
+                except Exception as exc:                  # noqa: B902 (any decode failure)
+                    n = undecodable.get(topic, 0)
+                    undecodable[topic] = n + 1
+                    text = (f'{f.name}: {topic} message {read.get(topic, 0) + n} at {t} ns '
+                            f'does not decode as {types[topic]} ({exc})')
+                    if not partial_ok:
+                        raise BagError(f, text.split(': ', 1)[1], read) from exc
+                    problems.append(text)
+                    continue
+            else:
+                msg = raw
+            read[topic] = read.get(topic, 0) + 1
+            yield topic, t, msg
 
     def _salvage(self, f, wanted, read, decode, problems, partial_ok):
         """Messages of complete MCAP chunks before the damage of a file rosbags cannot open."""
