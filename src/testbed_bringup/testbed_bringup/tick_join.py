@@ -74,22 +74,18 @@ class TickJoiner:
         self.wall_last = time.perf_counter()
         if self.wall_first is None:
             self.wall_first = self.wall_last
-        tick = self._tick(msg.header.stamp, 'q')
-        if tick is not None:
-            o, w = msg.pose.pose.orientation, msg.twist.twist.angular
-            tick.q = Q.from_xyzw(o.x, o.y, o.z, o.w)
-            tick.omega = np.array([w.x, w.y, w.z])
-            self.t_latest = max(self.t_latest, stamp_s(msg.header.stamp))
-            self._flush()
+        self._attitude(msg.header.stamp, msg.pose.pose.orientation, msg.twist.twist.angular)
 
     def on_imu(self, msg):
         """imu/data as the attitude, for runs without a ground truth (the hardware)."""
-        tick = self._tick(msg.header.stamp, 'q')
+        self._attitude(msg.header.stamp, msg.orientation, msg.angular_velocity)
+
+    def _attitude(self, stamp, o, w):
+        tick = self._tick(stamp, 'q')
         if tick is not None:
-            o, w = msg.orientation, msg.angular_velocity
             tick.q = Q.from_xyzw(o.x, o.y, o.z, o.w)
             tick.omega = np.array([w.x, w.y, w.z])
-            self.t_latest = max(self.t_latest, stamp_s(msg.header.stamp))
+            self.t_latest = max(self.t_latest, stamp_s(stamp))
             self._flush()
 
     def on_ref(self, msg):

@@ -232,28 +232,12 @@ class Bag:
             if not conns:
                 continue
             fast = mcap_scan.raw_messages(f, wanted) if f.suffix == '.mcap' else None
-            if fast is not None:                   # an intact MCAP file: the quick path
-                yield from self._scanned(f, fast, decode, read, undecodable, problems,
-                                         partial_ok)
-                continue
+            # an intact MCAP file: the quick scan; else rosbags' reader
+            source = fast if fast is not None else (
+                (c.topic, t, raw) for c, t, raw in reader.messages(connections=conns))
             try:
-                for conn, t, raw in reader.messages(connections=conns):
-                    if decode:
-                        try:
-                            msg = self.typestore.deserialize_cdr(raw, conn.msgtype)
-                        except Exception as exc:          # noqa: B902 (any decode failure)
-                            n = undecodable.setdefault(conn.topic, 0)
-                            undecodable[conn.topic] = n + 1
-                            text = (f'{f.name}: {conn.topic} message {read.get(conn.topic, 0) + n}'
-                                    f' at {t} ns does not decode as {conn.msgtype} ({exc})')
-                            if not partial_ok:
-                                raise BagError(f, text.split(': ', 1)[1], read) from exc
-                            problems.append(text)
-                            continue
-                    else:
-                        msg = bytes(raw)
-                    read[conn.topic] = read.get(conn.topic, 0) + 1
-                    yield conn.topic, t, msg
+                yield from self._decoded(f, source, decode, read, undecodable, problems,
+                                         partial_ok)
             except BagError:
                 raise
             except Exception as exc:                      # noqa: B902 (storage errors)
@@ -263,7 +247,9 @@ class Bag:
                 problems.append(text)
         self._check_counts(wanted, read, undecodable, problems, partial_ok)
 
-    def _scanned(self, f, messages, decode, read, undecodable, problems, partial_ok):
+    def _decoded(self, f, messages, decode, read, undecodable, problems, partial_ok):
+        """(topic, t, message or bytes) of (topic, t, raw) of file ``f``, counted in ``read``;
+        a message that does not decode is an error (or, with ``partial_ok``, a problem)."""
         types = {name: info.msgtype for name, info in self.topics.items()}
         for topic, t, raw in messages:
             if decode:
@@ -279,7 +265,7 @@ class Bag:
                     problems.append(text)
                     continue
             else:
-                msg = raw
+                msg = bytes(raw)
             read[topic] = read.get(topic, 0) + 1
             yield topic, t, msg
 
@@ -363,40 +349,41 @@ def _describe(f, exc):
     return text
 
 
-def _stream_mcap(f, wanted, problems, with_type=False):
-    """(topic[, msgtype], log time, data) of the complete records of an MCAP file, in file
-    order, until the first damaged or missing byte (noted in ``problems`` with its offset)."""
-    from mcap.records import Channel, Message, Schema
+def _mcap_records(f, problems):
+    """The complete records of an MCAP file in file order, until the first damaged or missing
+    byte (noted in ``problems`` with its offset)."""
     from mcap.stream_reader import StreamReader
-    schemas, channels = {}, {}
     with open(f, 'rb') as fh:
         try:
-            for rec in StreamReader(fh, validate_crcs=True).records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec.name
-                elif isinstance(rec, Channel):
-                    channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ''))
-                elif isinstance(rec, Message) and rec.channel_id in channels:
-                    topic, msgtype = channels[rec.channel_id]
-                    if wanted is None or topic in wanted:
-                        yield ((topic, msgtype, rec.log_time, rec.data) if with_type
-                               else (topic, rec.log_time, rec.data))
+            yield from StreamReader(fh, validate_crcs=True).records
         except Exception as exc:                          # noqa: B902 (EndOfFile, bad record)
             problems.append(f'{f.name}: unreadable from byte {fh.tell()} of '
                             f'{f.stat().st_size}: {type(exc).__name__} {exc}'.rstrip())
 
 
+def _stream_mcap(f, wanted, problems, with_type=False):
+    """(topic[, msgtype], log time, data) of the messages :func:`_mcap_records` reaches."""
+    from mcap.records import Channel, Message, Schema
+    schemas, channels = {}, {}
+    for rec in _mcap_records(f, problems):
+        if isinstance(rec, Schema):
+            schemas[rec.id] = rec.name
+        elif isinstance(rec, Channel):
+            channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ''))
+        elif isinstance(rec, Message) and rec.channel_id in channels:
+            topic, msgtype = channels[rec.channel_id]
+            if wanted is None or topic in wanted:
+                yield ((topic, msgtype, rec.log_time, rec.data) if with_type
+                       else (topic, rec.log_time, rec.data))
+
+
 def _stream_mcap_channels(f):
+    """(topic, msgtype) of the channels :func:`_mcap_records` reaches."""
     from mcap.records import Channel, Schema
-    from mcap.stream_reader import StreamReader
     schemas, out = {}, []
-    with open(f, 'rb') as fh:
-        try:
-            for rec in StreamReader(fh, validate_crcs=True).records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec.name
-                elif isinstance(rec, Channel):
-                    out.append((rec.topic, schemas.get(rec.schema_id, '')))
-        except Exception:                                 # noqa: B902
-            pass
+    for rec in _mcap_records(f, []):
+        if isinstance(rec, Schema):
+            schemas[rec.id] = rec.name
+        elif isinstance(rec, Channel):
+            out.append((rec.topic, schemas.get(rec.schema_id, '')))
     return out
