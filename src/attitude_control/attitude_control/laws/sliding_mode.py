@@ -22,12 +22,26 @@ import math
 import numpy as np
 
 from .adaptation import Estimators, regressor
+from . import kernel
 from .base import ControlOutput, Telemetry
 from .. import quaternion as Q
 from ..error_kinematics import omega_dot_eq_paper, tracking_error_floats
 
 SWITCHING_FUNCTIONS = ('sat', 'sgn')
 EQUIVALENT_ACCELERATIONS = ('exact', 'paper')
+
+#: Run :meth:`SlidingModeController.compute` on the compiled kernel (False: the Python path).
+USE_KERNEL = True
+_F64 = np.dtype(np.float64)
+_DUMMY6 = np.zeros(6)
+_DUMMY36 = np.zeros((3, 6))
+
+
+def _f64(v):
+    """v as a float64 array (no copy when it is one already)."""
+    if type(v) is np.ndarray and v.dtype is _F64:
+        return v
+    return np.asarray(v, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -86,6 +100,9 @@ class SlidingModeController:
         self._vectors = tuple(np.broadcast_to(a, 3).tolist()
                               for a in (self._J_w, self._K, self._P))
         self.estimators = None
+        self._config_key = self._config_vector = None
+        if USE_KERNEL:
+            kernel.warm_up()        # not in the first control period
         if adaptation is not None and (adapt_inertia or adapt_disturbance):
             self.estimators = Estimators(self.J_hat0, self._J_w, adaptation,
                                          adapt_inertia=adapt_inertia,
@@ -103,6 +120,61 @@ class SlidingModeController:
 
     def compute(self, t, measurement, reference):
         """Voltages for this period; updates the estimators after computing them.
+
+        Runs the compiled kernel (:func:`.kernel.sliding_mode_step`), which gives the numbers
+        of :meth:`_compute_python` bit for bit; the Python path runs instead when
+        ``USE_KERNEL`` is False, when the kernel cannot reproduce this machine's BLAS products
+        (:func:`.kernel.blas_modes`) or when J_hat is not a C-ordered float64 3x3 array.
+        """
+        if USE_KERNEL:
+            modes = kernel.blas_modes()
+            if modes is not None:
+                est = self.estimators
+                J_hat = self.J_hat0 if est is None else est.J_hat
+                if J_hat.flags.c_contiguous and J_hat.dtype == _F64 and J_hat.shape == (3, 3):
+                    return self._compute_kernel(measurement, reference, est, J_hat, modes)
+        return self._compute_python(t, measurement, reference)
+
+    def _config(self, est, modes):
+        """The kernel's configuration vector, packed again when the gains, the actuator, the
+        estimator parameters or the period are replaced."""
+        key = self._config_key
+        p = None if est is None else est.params
+        if (key is None or key[0] is not self.gains or key[1] is not self.actuator
+                or key[2] is not p or key[3] != self.period_s or key[4] is not modes):
+            self._config_vector = kernel.pack_config(self, modes)
+            self._config_key = (self.gains, self.actuator, p, self.period_s, modes)
+        return self._config_vector
+
+    def _compute_kernel(self, measurement, reference, est, J_hat, modes):
+        cfg = self._config(est, modes)
+        if est is None:
+            tau_hat, a_hat, Y_prev = np.zeros(3), _DUMMY6, None
+        else:
+            tau_hat, a_hat, Y_prev = est.tau_hat, _f64(est.a_hat), est._Y_prev
+        has_Y_prev = Y_prev is not None
+        out, saturated = kernel.sliding_mode_step(
+            _f64(measurement.q), _f64(measurement.omega), _f64(measurement.Omega),
+            _f64(reference.q_d), _f64(reference.omega_d), _f64(reference.omega_dot_d),
+            J_hat, _f64(tau_hat), a_hat, _f64(Y_prev) if has_Y_prev else _DUMMY36,
+            has_Y_prev, cfg)
+        adapting = out[17] != 0.0
+        if est is not None:
+            if est.params.decorrelated_regressor:
+                est._Y_prev = out[36:54].reshape(3, 6)
+            if adapting:
+                if est.adapt_inertia:
+                    est.a_hat = out[18:24]
+                    est.J_hat = out[27:36].reshape(3, 3)
+                if est.adapt_disturbance:
+                    est.tau_hat = out[24:27]
+        tele = Telemetry(s=out[6:9], dq=out[9:13], error_angle_rad=float(out[13]),
+                         T_body=out[3:6], J_hat=J_hat, tau_hat=tau_hat,
+                         saturated=saturated, adapting=bool(adapting))
+        return ControlOutput(out[0:3], tele)
+
+    def _compute_python(self, t, measurement, reference):
+        """:meth:`compute` in interpreted Python (the reference the kernel is tested against).
 
         The vector arithmetic runs on Python floats (numpy costs about 1 us per operation on
         3-vectors, and this runs every control period), term by term as in the module
