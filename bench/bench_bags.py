@@ -97,7 +97,10 @@ def bench_replay(tmp, duration_s, rounds):
           f'whole bag holds {n_msgs} messages)')
     for name, ts in rows.items():
         best = min(ts)
-        print(f'   {name:48s} {best:6.3f} s  {duration_s / best:6.0f}x real time')
+        print(f'   {name:48s} {best:6.3f} s  {duration_s / best:6.0f}x real time'
+              f'   (first round {ts[0]:.3f} s)')
+    print("   (the first round of the process includes loading the law's compiled kernel "
+          'from the numba cache)')
 
 
 def percentiles(x_ms):
