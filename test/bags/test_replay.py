@@ -75,3 +75,51 @@ def test_replay_command_exit_codes():
     err = subprocess.run(cmd[:-1] + [str(DATA / 'nope')], capture_output=True, text=True,
                          timeout=60)
     assert err.returncode == 2 and 'no such file' in err.stderr
+
+
+def test_pairing_ignores_what_the_recorder_saw_of_re_sends():
+    from testbed_bringup.bags.replay import _Pairing
+    sat, a, b = [40.0, -40.0, -40.0], [1.0, 2.0, 3.0], [1.5, 2.5, 3.5]
+    # the node: step 0 (saturated), a re-send of it, steps 1 and 2; 0 V on shutdown; the
+    # command of step 2 logged just before its inputs
+    p = _Pairing(1e-9)
+    p.computed(0.0, sat)
+    p.recorded(sat)
+    p.recorded(sat)                 # the re-send: no step waiting, equal to the last command
+    p.computed(0.01, a)
+    p.recorded(a)
+    p.recorded(b)                   # logged before step 2's inputs: waits for it
+    p.computed(0.02, b)
+    p.recorded([0.0, 0.0, 0.0])     # shutdown
+    res = p.result({}, 0.0)
+    assert res.ok and res.compared == 3 and res.repeats == 1 and res.trailing_zero == 1
+    # a wrong command is a difference, not a re-send
+    p = _Pairing(1e-9)
+    p.computed(0.0, a)
+    p.recorded([1.0, 2.0, 3.1])
+    res = p.result({}, 0.0)
+    assert not res.ok and res.first_diff_index == 0 and abs(res.max_abs_diff_V - 0.1) < 1e-12
+    # a step the bag has no command for
+    p = _Pairing(1e-9)
+    p.computed(0.0, a)
+    assert not p.result({}, 0.0).ok
+
+
+def test_pairing_counts_re_sends_in_a_saturated_start():
+    from testbed_bringup.bags.replay import _Pairing
+    sat, a = [40.0, -40.0, -40.0], [1.0, 2.0, 3.0]
+    p = _Pairing(1e-9)
+    for k, c in enumerate((sat, sat, sat, a)):
+        p.computed(0.01 * k, c)
+    for r in (sat, sat, sat, sat, sat, a, [0.0] * 3, [0.0] * 3):   # 2 re-sends, 2 shutdown
+        p.recorded(r)
+    res = p.result({}, 0.0)
+    assert res.ok and res.compared == 4 and res.repeats == 2 and res.trailing_zero == 2
+    p = _Pairing(1e-9)                                  # an e-stop's 0 V between steps
+    p.estop()
+    for c in (a, [0.0] * 3):
+        p.computed(0.0, c)
+    for r in (a, [0.0] * 3, [0.0] * 3):
+        p.recorded(r)
+    res = p.result({}, 0.0)
+    assert res.ok and res.compared == 2

@@ -48,7 +48,10 @@ def test_bag_is_rosbag2_mcap_and_decodes(recorded):
     assert sum(f.stat().st_size for f in bag.iterdir()) < 1_000_000
     msgs = read_messages(bag)
     truth = [m for t, _, m in msgs if t == '/attitude/ground_truth']
-    assert [stamp_ns(m) for m in truth] == [k * 10_000_000 for k in range(N + 1)]
+    # every instant once; t0 may come twice (the plant re-sends it until a command arrives)
+    stamps = [stamp_ns(m) for m in truth]
+    assert sorted(set(stamps)) == [k * 10_000_000 for k in range(N + 1)]
+    assert all(s == 0 for s in stamps[:len(stamps) - N - 1])
     for m in truth:
         o = m.pose.pose.orientation
         assert abs(o.x ** 2 + o.y ** 2 + o.z ** 2 + o.w ** 2 - 1.0) < 1e-12
@@ -57,7 +60,7 @@ def test_bag_is_rosbag2_mcap_and_decodes(recorded):
     assert len(cmds) >= N + 1 and all(len(c) == 3 and np.all(np.abs(c) <= 40.0) for c in cmds)
     assert all(not np.any(c) for c in cmds[N + 1:])
     ref = [m for t, _, m in msgs if t == '/attitude/reference']
-    assert [stamp_ns(m) for m in ref] == [k * 10_000_000 for k in range(N + 1)]
+    assert [stamp_ns(m) for m in ref] == [k * 10_000_000 for k in range(N + 1)]   # one a step
 
 
 def test_replayed_inputs_reproduce_the_recorded_commands(recorded):

@@ -5,9 +5,9 @@ through the controller node's own input handling (:class:`attitude_control.contr
 ControllerInputs`) into a :class:`~attitude_control.runtime.ControllerRuntime` built from the
 node's parameters (:mod:`attitude_control.controller_params`); in simulated time a step runs
 whenever the node would run one. The commands the node would have published, in order, are
-compared with the bag's ``wheels/voltage_cmd``, which is in publication order too (one reliable
-publisher). Recorded commands after the last computed one must be 0 V: the node sends 0 V when
-it shuts down.
+paired with the bag's ``wheels/voltage_cmd``, which is in publication order too (one reliable
+publisher), by :class:`_Pairing`: the node's other commands -- re-sends of its first command
+before the loop starts, 0 V on e-stop and on shutdown -- are recognised and counted.
 
 Bags recorded by the graph runs here carry the controller's parameters in metadata.yaml
 (custom data ``testbed.controller_params``), so a replay needs nothing but the bag; other bags
@@ -40,18 +40,19 @@ class ReplayError(BagError):
 class ReplayResult:
     """Computed vs recorded commands (V, rows in wheel order x, y, z)."""
 
-    computed: np.ndarray          # every command the node would have published, in order
+    computed: np.ndarray          # the command of every step the node would have run
     recorded: np.ndarray          # the bag's wheels/voltage_cmd, in order
     step_times_s: np.ndarray      # control time of each computed step
     compared: int                 # pairs compared
     max_abs_diff_V: float         # over the compared pairs
     first_diff_index: int         # first pair differing by more than the tolerance, or -1
-    trailing_zero: int            # recorded commands after the last computed one, all 0 V
-    unmatched_recorded: int       # recorded commands after the last computed one, not 0 V
-    unmatched_computed: int       # computed commands the bag does not have
+    trailing_zero: int            # recorded 0 V besides the steps (e-stop, shutdown)
+    unmatched_recorded: int       # recorded commands that match no step and no re-send
+    unmatched_computed: int       # computed steps the bag has no command for
     rejected: dict                # input -> count rejected by the node's checks
     wall_s: float = 0.0
     tolerance_V: float = 1e-9
+    repeats: int = 0              # recorded re-sends of the last command
 
     @property
     def ok(self):
@@ -63,7 +64,8 @@ class ReplayResult:
                 f'(tolerance {self.tolerance_V:g} V), '
                 + (f'first difference at command {self.first_diff_index}, ' if
                    self.first_diff_index >= 0 else '')
-                + f'{self.trailing_zero} shutdown 0 V, {self.unmatched_recorded} recorded and '
+                + f'{self.repeats} re-sent and {self.trailing_zero} extra 0 V commands, '
+                f'{self.unmatched_recorded} recorded and '
                 f'{self.unmatched_computed} computed without a partner; '
                 f'{len(self.step_times_s)} steps in {self.wall_s:.3f} s wall')
 
@@ -133,8 +135,7 @@ def replay(bag, params=None, overrides=None, namespace='', tolerance_V=1e-9):
         if bag.topics[topic].msgtype != msgtype:
             raise ReplayError(bag.path, f'{topic} is {bag.topics[topic].msgtype}, not {msgtype}')
     wanted = [imu_t, wheels_t, cmd_t] + ([estop_t] if estop_t in bag.topics else [])
-    computed, recorded, steps = [], [], []
-    last_cmd = None
+    pairs = _Pairing(tolerance_V)
     rejected = {}
     t_wall = time.perf_counter()
     # serialized messages, the needed fields read straight from the CDR (cdr_fields: 5-10x
@@ -142,7 +143,7 @@ def replay(bag, params=None, overrides=None, namespace='', tolerance_V=1e-9):
     for topic, t_ns, raw in bag.messages(wanted, decode=False):
         try:
             if topic == cmd_t:
-                recorded.append(cdr_fields.float64_array_data(raw))
+                pairs.recorded(cdr_fields.float64_array_data(raw))
                 continue
             if topic == imu_t:
                 stamp, frame, xyzw, omega = cdr_fields.imu_fields(raw)
@@ -154,7 +155,7 @@ def replay(bag, params=None, overrides=None, namespace='', tolerance_V=1e-9):
                 active = bool(bag.typestore.deserialize_cdr(raw, 'std_msgs/msg/Bool').data)
                 runtime.set_estop(active)
                 if active:
-                    computed.append([0.0, 0.0, 0.0])
+                    pairs.estop()          # the node sends 0 V at once
                 continue
         except cdr_fields.CdrError as exc:
             raise ReplayError(bag.path, f'{topic} message at {t_ns} ns: {exc}') from exc
@@ -164,19 +165,68 @@ def replay(bag, params=None, overrides=None, namespace='', tolerance_V=1e-9):
         action, t = inputs.sim_action()
         if action == 'step':
             inputs.ticked(t)
-            last_cmd = finite_or_zero(runtime.step(t).e_a)
-            computed.append(last_cmd)
-            steps.append(t)
-        elif action == 'resend' and last_cmd:
-            computed.append(last_cmd)
-    wall = time.perf_counter() - t_wall
-    C = np.array(computed, dtype=float).reshape(-1, 3)
-    R = np.array([np.asarray(r, dtype=float) for r in recorded]).reshape(-1, 3)
-    n = min(len(C), len(R))
-    diff = np.abs(C[:n] - R[:n]).max(axis=1) if n else np.zeros(0)
-    bad = np.flatnonzero(diff > tolerance_V)
-    extra = R[n:]
-    zero = int(np.sum(np.all(extra == 0.0, axis=1))) if len(extra) else 0
-    return ReplayResult(C, R, np.array(steps), n, float(diff.max()) if n else float('nan'),
-                        int(bad[0]) if bad.size else -1, zero, len(extra) - zero,
-                        max(len(C) - len(R), 0), rejected, wall, tolerance_V)
+            pairs.computed(t, finite_or_zero(runtime.step(t).e_a))
+    return pairs.result(rejected, time.perf_counter() - t_wall)
+
+
+class _Pairing:
+    """Pairs the computed steps with the recorded commands, by count rather than by log order
+    (a recorder can log a command a little before the inputs it was computed from).
+
+    What the node publishes is its steps in order, and besides them: re-sends of its first
+    command (the plant re-sends its t0 state until a command reaches it; the node re-sends
+    only before its second step, and the recorder may or may not have logged the re-sent
+    state), 0 V on each e-stop, and 0 V on shutdown. So with C the n computed steps and R the
+    recorded commands, R[0] is step 0, the next r commands are re-sends of it, then come steps
+    1 to n-1, e-stop zeros among them, and z zeros at the end, with r + z + e-stops =
+    len(R) - n. Where several splits fit (a saturated start repeats the same command), they
+    pair the same values.
+    """
+
+    def __init__(self, tolerance_V):
+        self.tol = tolerance_V
+        self.C, self.R, self.times = [], [], []
+        self.estops = 0
+
+    def computed(self, t, e_a):
+        self.C.append(list(e_a))
+        self.times.append(t)
+
+    def recorded(self, data):
+        self.R.append(list(data))
+
+    def estop(self):
+        self.estops += 1
+
+    def result(self, rejected, wall):
+        C, R = self.C, self.R
+        zero = [0.0, 0.0, 0.0]
+        extra = max(len(R) - len(C), 0)
+        tail = 0
+        while tail < min(extra, len(R)) and R[len(R) - 1 - tail] == zero:
+            tail += 1
+        body = R[:len(R) - tail]
+        resends = 0
+        if C and body:                   # re-sends of step 0 before step 1
+            room = len(body) - len(C) - min(self.estops, len(body) - len(C))
+            while resends < room and body[1 + resends] == body[0]:
+                resends += 1
+        diffs, first, estop_zeros, j = [], -1, 0, 0
+        seq = body[:1] + body[1 + resends:]
+        for i, c in enumerate(C):
+            while j < len(seq) and seq[j] == zero and c != zero and estop_zeros < self.estops:
+                estop_zeros += 1
+                j += 1
+            if j >= len(seq):
+                break
+            d = max(abs(a - b) for a, b in zip(c, seq[j]))
+            if d > self.tol and first < 0:
+                first = i
+            diffs.append(d)
+            j += 1
+        n = len(diffs)
+        return ReplayResult(np.array(C, dtype=float).reshape(-1, 3),
+                            np.array(R, dtype=float).reshape(-1, 3),
+                            np.array(self.times), n, max(diffs) if n else float('nan'), first,
+                            tail + estop_zeros, len(seq) - j, len(C) - n, rejected, wall,
+                            self.tol, resends)
