@@ -34,7 +34,8 @@ def _period_from_stamps(bag, topic):
             break
     steps = sorted(b - a for a, b in zip(stamps, stamps[1:]) if b > a)
     if not steps:
-        raise BagError(bag.path, f'cannot infer the control period from {topic}: give it')
+        raise BagError(bag.path, f'cannot infer the control period from {topic}: give it '
+                                 f'(testbed-evaluate --period S)')
     return steps[len(steps) // 2]
 
 
@@ -63,7 +64,7 @@ def evaluate(bag, period_s=None, transient_s=None, e_max_V=None, attitude='auto'
     e_max_V = e_max_V or _custom_float(bag, 'testbed.e_max_V')
     if e_max_V is None:
         raise BagError(bag.path, 'no voltage limit recorded (custom data testbed.e_max_V): give '
-                                 'it')
+                                 'it (testbed-evaluate --e-max V)')
     join = TickJoiner(period_s, transient_s, e_max_V, record=record)
     handlers = {att_t: join.on_truth if attitude == 'truth' else join.on_imu,
                 ref_t: join.on_ref, volt_t: join._vector_into('e_a'),

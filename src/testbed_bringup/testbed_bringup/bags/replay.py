@@ -53,6 +53,7 @@ class ReplayResult:
     wall_s: float = 0.0
     tolerance_V: float = 1e-9
     repeats: int = 0              # recorded re-sends of the last command
+    late_start_s: float = 0.0     # > 0: the bag starts this far into the run (see summary)
 
     @property
     def ok(self):
@@ -67,7 +68,10 @@ class ReplayResult:
                 + f'{self.repeats} re-sent and {self.trailing_zero} extra 0 V commands, '
                 f'{self.unmatched_recorded} recorded and '
                 f'{self.unmatched_computed} computed without a partner; '
-                f'{len(self.step_times_s)} steps in {self.wall_s:.3f} s wall')
+                f'{len(self.step_times_s)} steps in {self.wall_s:.3f} s wall'
+                + (f"; the bag starts {self.late_start_s:.3f} s into the run: the controller's "
+                   f'state then (estimates, trajectory origin) is not in it, so a difference is '
+                   f'expected' if self.late_start_s > 0 else ''))
 
 
 def bag_parameters(bag):
@@ -116,7 +120,8 @@ def replay(bag, params=None, overrides=None, namespace='', tolerance_V=1e-9):
     given = params if params is not None else bag_parameters(bag)
     if given is None:
         raise ReplayError(bag.path, f'the bag has no recorded controller parameters '
-                                    f'(custom data {PARAMS_KEY}): give a parameter file')
+                                    f"(custom data {PARAMS_KEY}): give the controller's "
+                                    f'parameter file (testbed-replay --params FILE)')
     mode = bag.custom_data.get(TIME_MODE_KEY, 'lockstep')
     if mode != 'lockstep':
         raise ReplayError(bag.path, f'recorded in {mode} time: only simulated-time (lockstep) '
@@ -166,7 +171,11 @@ def replay(bag, params=None, overrides=None, namespace='', tolerance_V=1e-9):
         if action == 'step':
             inputs.ticked(t)
             pairs.computed(t, finite_or_zero(runtime.step(t).e_a))
-    return pairs.result(rejected, time.perf_counter() - t_wall)
+    result = pairs.result(rejected, time.perf_counter() - t_wall)
+    period = 1.0 / values['control_rate_hz']
+    if result.step_times_s.size and result.step_times_s[0] > 1.5 * period:
+        result.late_start_s = float(result.step_times_s[0])
+    return result
 
 
 class _Pairing:
