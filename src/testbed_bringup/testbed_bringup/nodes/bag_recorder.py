@@ -74,9 +74,12 @@ class BagRecorder:
         types = dict(self.node.get_topic_names_and_types())
         for name in list(self.pending):
             if name in types and types[name]:
-                offered = self._offered(name)
-                self._subscribe(name, types[name][0], adapted(offered))
                 self.pending.remove(name)
+                try:
+                    self._subscribe(name, types[name][0], adapted(self._offered(name)))
+                except (ImportError, AttributeError, BagWriteError) as exc:
+                    self.node.get_logger().error(f'not recording {name}: its type '
+                                                 f'{types[name][0]} is not available ({exc})')
 
     def _offered(self, topic):
         infos = self.node.get_publishers_info_by_topic(topic)
@@ -86,7 +89,12 @@ class BagRecorder:
         def on_message(raw, info):
             if not self.writer.has_topic(topic):
                 offered = self._offered(topic) or [expected_qos]
-                self.writer.add_topic(topic, msgtype, offered)
+                try:
+                    self.writer.add_topic(topic, msgtype, offered)
+                except BagWriteError as exc:          # e.g. a type Jazzy's store lacks
+                    self.node.get_logger().error(f'not recording {topic}: {exc}')
+                    self.node.destroy_subscription(self._subs.pop(topic))
+                    return
             t = info.get('received_timestamp') or self.node.get_clock().now().nanoseconds
             self.writer.write(topic, t, raw)
             self.count += 1
