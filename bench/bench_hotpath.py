@@ -183,7 +183,13 @@ def base_tree(tmp):
     """A copy of src/ at BASE, extracted with git archive (no worktree, no checkout)."""
     tar_path = os.path.join(tmp, 'base.tar')
     with open(tar_path, 'wb') as f:
-        subprocess.run(['git', '-C', REPO, 'archive', BASE, 'src'], stdout=f, check=True)
+        proc = subprocess.run(['git', '-C', REPO, 'archive', BASE, 'src'], stdout=f,
+                              stderr=subprocess.PIPE, text=False)
+    if proc.returncode != 0:          # e.g. a shallow clone: the baseline is not there
+        print(f'skipped: the baseline commit {BASE} is not in this clone '
+              f'({proc.stderr.decode(errors="replace").strip()}); '
+              f'git fetch --unshallow gets it')
+        sys.exit(0)
     with tarfile.open(tar_path) as tar:
         tar.extractall(tmp, filter='data')
     return os.path.join(tmp, 'src')
