@@ -108,3 +108,19 @@ def test_input_checks():
     check_stamp(1.0, 1.0, 'imu/data')                 # a re-sent message: equal is fine
     with pytest.raises(InputError, match='goes back'):
         check_stamp(0.99, 1.0, 'imu/data')
+
+
+def test_euler_error_telemetry_armed_disarmed_and_without_inputs():
+    # Q_OFF is yaw 0.05, pitch 0.02, roll -0.03 rad against a hold at identity:
+    # the errors (roll, pitch, yaw) are those angles (hand values, no wrap involved)
+    rt = runtime(auto_arm=True)
+    assert np.all(rt.step(0.0).euler_error == 0.0)            # no inputs yet: zero
+    feed(rt, 0.01)
+    armed = rt.step(0.01)
+    assert armed.computed
+    np.testing.assert_allclose(armed.euler_error, [-0.03, 0.02, 0.05], rtol=0, atol=1e-12)
+    rt.arm(False, 0.02)
+    feed(rt, 0.02)
+    disarmed = rt.step(0.02)
+    assert not disarmed.computed
+    np.testing.assert_allclose(disarmed.euler_error, [-0.03, 0.02, 0.05], rtol=0, atol=1e-12)

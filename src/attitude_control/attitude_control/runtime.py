@@ -25,14 +25,12 @@ ZERO = np.zeros(3)
 @dataclass
 class RuntimeConfig:
     """Supervisor settings: input_timeout_s (s), wheel_speed_limit_rad_s, auto_arm, lam (1/s,
-    for telemetry while disarmed), euler_telemetry (the Euler-angle errors of each step, for
-    the node's telemetry; a replay that compares voltages only turns it off)."""
+    for telemetry while disarmed)."""
 
     input_timeout_s: float = 0.1
     wheel_speed_limit_rad_s: float = 1100.0
     auto_arm: bool = False
     lam: float = 1.0
-    euler_telemetry: bool = True    # compute StepResult.euler_error (off: left at zero)
 
 
 @dataclass
@@ -44,7 +42,8 @@ class _Input:
 
 @dataclass
 class StepResult:
-    """What one control step produces."""
+    """What one control step produces. ``q`` is the measured attitude the step used (None when
+    the inputs were not trusted); :attr:`euler_error` is computed from it when first read."""
 
     t: float
     e_a: np.ndarray
@@ -54,12 +53,23 @@ class StepResult:
     fault: str
     computed: bool = False                 # the law ran (armed, inputs good)
     s: np.ndarray = field(default_factory=lambda: ZERO.copy())
-    euler_error: np.ndarray = field(default_factory=lambda: ZERO.copy())
+    q: np.ndarray = None
     error_angle_rad: float = float('nan')
     J_hat: np.ndarray = None
     tau_hat: np.ndarray = None
     saturated: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
     adapting: bool = False
+    _euler: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def euler_error(self):
+        """3-2-1 Euler-angle errors (roll, pitch, yaw; rad) of q against the reference's q_d;
+        zero when the step had no trusted attitude. Only telemetry reads it, so it is computed
+        on first use, not on every control step."""
+        if self._euler is None:
+            self._euler = (ZERO.copy() if self.q is None
+                           else euler_errors_321(self.q, self.reference.q_d))
+        return self._euler
 
 
 class ControllerRuntime:
@@ -195,20 +205,17 @@ class ControllerRuntime:
             tele = out.telemetry
             # (one construction with every field: the defaults would be built and replaced)
             result = StepResult(t=t, e_a=e, reference=ref, state=state, armed=armed,
-                                fault=fault, computed=True, s=tele.s,
-                                euler_error=(euler_errors_321(q, ref.q_d)
-                                             if self.config.euler_telemetry else ZERO.copy()),
+                                fault=fault, computed=True, s=tele.s, q=q,
                                 error_angle_rad=tele.error_angle_rad, J_hat=tele.J_hat,
                                 tau_hat=tele.tau_hat, saturated=tele.saturated,
                                 adapting=tele.adapting)
         else:
             result = StepResult(t=t, e_a=ZERO.copy(), reference=ref, state=state, armed=armed,
-                                fault=fault)
+                                fault=fault, q=q)
             err = tracking_error(q, omega, ref.q_d, ref.omega_d, ref.omega_dot_d,
                                  self.config.lam)
             result.s = err.s
             result.error_angle_rad = Q.error_angle(err.dq)
-            result.euler_error = euler_errors_321(q, ref.q_d)
         if result.J_hat is None:
             est = getattr(self.law, 'estimators', None)
             result.J_hat = est.J_hat if est is not None else self.law.J_hat0

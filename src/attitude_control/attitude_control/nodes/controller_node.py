@@ -200,10 +200,12 @@ class ControllerNode(Node):
             t_traj = t - (self.runtime.t_traj0 or t)
             if self.pub_ref.get_subscription_count():
                 self.pub_ref.publish(conv.reference(stamp, t_traj, r.reference))
-            for pub, value in ((self.pub_volt, r.e_a), (self.pub_s, r.s),
-                               (self.pub_err, r.euler_error), (self.pub_tau, r.tau_hat)):
-                if value is not None and pub.get_subscription_count():
-                    pub.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, value))
+            for pub, field in ((self.pub_volt, 'e_a'), (self.pub_s, 's'),
+                               (self.pub_err, 'euler_error'), (self.pub_tau, 'tau_hat')):
+                if pub.get_subscription_count():          # (euler_error is computed on read)
+                    value = getattr(r, field)
+                    if value is not None:
+                        pub.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, value))
             if r.J_hat is not None and self.pub_J.get_subscription_count():
                 self.pub_J.publish(conv.inertia_estimate(r.J_hat))
         if self.runtime.ticks % self.status_decimation == 1 or r.state != self._last_state:

@@ -128,7 +128,6 @@ def replay(bag, params=None, overrides=None, namespace='', tolerance_V=1e-9):
                                     f'runs replay deterministically')
     values = parameter_values({**given, **(overrides or {})}, source=f'{bag.path}')
     runtime, _ = build_runtime(values, source=f'{bag.path} parameters')
-    runtime.config.euler_telemetry = False          # only the voltages are compared
     inputs = ControllerInputs(runtime, values['imu_frame_ids'],
                               values['quaternion_norm_tolerance'], WHEEL_NAMES)
     imu_t, wheels_t = resolve('imu/data', namespace), resolve('wheels/state', namespace)
