@@ -123,3 +123,20 @@ def test_pairing_counts_re_sends_in_a_saturated_start():
         p.recorded(r)
     res = p.result({}, 0.0)
     assert res.ok and res.compared == 2
+
+
+def test_parameter_file_reads_flat_as_rcl_does(tmp_path):
+    from attitude_control.validation import ConfigError
+    from testbed_bringup.graph_params import read_params_file, write_params_file
+    path = tmp_path / 'c.yaml'
+    path.write_text('attitude_controller:\n  ros__parameters:\n    control_rate_hz: 100.0\n'
+                    '    controller:\n      type: smc\n      K_N_m_s_per_rad: [8.0, 8.0, 8.0]\n')
+    assert read_params_file(path, 'attitude_controller') == {
+        'control_rate_hz': 100.0, 'controller.type': 'smc',
+        'controller.K_N_m_s_per_rad': [8.0, 8.0, 8.0]}
+    flat = {'a.b.c': 1, 'a.d': 'x', 'e': [1.0]}
+    assert read_params_file(write_params_file(tmp_path / 'w.yaml', 'n', flat), 'n') == flat
+    (tmp_path / 'wild.yaml').write_text("'/**':\n  ros__parameters:\n    use_sim_time: true\n")
+    assert read_params_file(tmp_path / 'wild.yaml', 'anything') == {'use_sim_time': True}
+    with pytest.raises(ConfigError, match='c.yaml: no sim_plant: ros__parameters section'):
+        read_params_file(path, 'sim_plant')

@@ -8,6 +8,7 @@ import yaml
 from sim_plant import ros_params
 from testbed_bringup import hil_bridge
 from testbed_bringup.graph import graph_nodes
+from testbed_bringup.graph_params import flat_parameters, read_params_file
 from testbed_drivers.emulators.virtual_mcu import VirtualMcu
 from testbed_drivers.sensor_link import messages as m
 from testbed_drivers.sensor_link.parser import FrameParser
@@ -32,25 +33,14 @@ class Line:
         return len(data)
 
 
-def _flat(d, prefix=''):
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, f'{prefix}{k}.'))
-        else:
-            out[prefix + k] = v
-    return out
-
-
 def _emulated_sim_values():
     doc = yaml.safe_load((CONFIG / 'emulated_hardware.yaml').read_text())
-    flat = _flat(doc['emulated_hardware']['ros__parameters'])
+    flat = flat_parameters(doc['emulated_hardware']['ros__parameters'])
     return {k: v for k, v in flat.items() if k in ros_params.PARAMETERS}
 
 
 def test_emulated_plant_is_the_sim_plant_fig6_plant():
-    sim = _flat(yaml.safe_load((CONFIG / 'sim_plant.yaml').read_text())
-                ['sim_plant']['ros__parameters'])
+    sim = read_params_file(CONFIG / 'sim_plant.yaml', 'sim_plant')
     emu = _emulated_sim_values()
     for key, value in sim.items():
         if key.startswith(('plant.', 'initial.', 'disturbance.')) or key == 'control_rate_hz':

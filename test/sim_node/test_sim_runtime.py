@@ -16,25 +16,15 @@ from sim_plant import ros_params
 from sim_plant.plant import Plant
 from sim_plant.sensors import DEG
 from sim_plant.sim_runtime import parse_command, SimRuntime, ZERO_V
+from testbed_bringup.graph_params import flat_parameters
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 YAML = REPO / 'config' / 'sim_plant.yaml'
 FIG6 = REPO / 'config' / 'scenarios' / 'fig6.yaml'
 
 
-def flatten(d, prefix=''):
-    """Nested ros__parameters mapping -> flat ROS names (as rcl reads a params file)."""
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(flatten(v, f'{prefix}{k}.'))
-        else:
-            out[f'{prefix}{k}'] = v
-    return out
-
-
 def yaml_values(**over):
-    values = flatten(yaml.safe_load(YAML.read_text())['sim_plant']['ros__parameters'])
+    values = flat_parameters(yaml.safe_load(YAML.read_text())['sim_plant']['ros__parameters'])
     values.update({k.replace('__', '.'): v for k, v in over.items()})
     return values
 

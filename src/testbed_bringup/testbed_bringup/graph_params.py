@@ -134,3 +134,27 @@ def write_params_file(path, node_name, params):
     with open(path, 'w', encoding='utf-8') as f:
         yaml.safe_dump({node_name: {'ros__parameters': nested}}, f, sort_keys=False)
     return path
+
+
+def flat_parameters(nested, prefix=''):
+    """A nested ``ros__parameters`` mapping -> flat names (``a: {b: 1}`` -> ``a.b``), as rcl
+    reads a parameter file; the inverse of the nesting :func:`write_params_file` does."""
+    out = {}
+    for key, value in nested.items():
+        if isinstance(value, dict):
+            out.update(flat_parameters(value, f'{prefix}{key}.'))
+        else:
+            out[f'{prefix}{key}'] = value
+    return out
+
+
+def read_params_file(path, node_name):
+    """Flat parameters of ``node_name`` in a ROS 2 parameter file (its own section, or the
+    ``/**`` wildcard one); raises ConfigError naming the file when there is none."""
+    with open(path, encoding='utf-8') as f:
+        doc = yaml.safe_load(f) or {}
+    for key in (node_name, f'/{node_name}', '/**', '**'):
+        section = doc.get(key) if isinstance(doc, dict) else None
+        if isinstance(section, dict) and isinstance(section.get('ros__parameters'), dict):
+            return flat_parameters(section['ros__parameters'])
+    raise ConfigError(f'{path}: no {node_name}: ros__parameters section')

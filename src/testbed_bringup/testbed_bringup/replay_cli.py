@@ -13,7 +13,8 @@ import yaml
 
 from attitude_control.validation import ConfigError
 from .bags.reader import BagError, open_bag
-from .bags.replay import load_parameter_file, replay
+from .bags.replay import replay
+from .graph_params import read_params_file
 
 
 def _override(text):
@@ -35,7 +36,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     try:
         with open_bag(args.bag) as bag:
-            params = load_parameter_file(args.params) if args.params else None
+            params = (read_params_file(args.params, 'attitude_controller') if args.params
+                      else None)
             res = replay(bag, params, dict(args.param), args.namespace, args.tolerance)
     except (BagError, ConfigError, OSError) as exc:
         print(f'error: {exc}', file=sys.stderr)

@@ -88,26 +88,6 @@ def bag_parameters(bag):
     return values
 
 
-def load_parameter_file(path, node='attitude_controller'):
-    """Flat parameters of ``node`` from a ROS 2 parameter file (``node: ros__parameters:``)."""
-    with open(path, encoding='utf-8') as f:
-        doc = yaml.safe_load(f) or {}
-    for key in (node, f'/{node}', '/**', '**'):
-        if isinstance(doc.get(key), dict) and 'ros__parameters' in doc[key]:
-            return _flatten(doc[key]['ros__parameters'])
-    raise ReplayError(path, f'no {node}: ros__parameters section')
-
-
-def _flatten(d, prefix=''):
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f'{prefix}{k}.'))
-        else:
-            out[f'{prefix}{k}'] = v
-    return out
-
-
 def replay(bag, params=None, overrides=None, namespace='', tolerance_V=1e-9):
     """Replay ``bag`` (an opened :class:`~.reader.Bag`) through the controller core.
 
