@@ -45,7 +45,8 @@ def decoded_replay(bag):
     from attitude_control.controller_inputs import ControllerInputs
     from attitude_control.controller_params import build_runtime, parameter_values
     from attitude_control.runtime import finite_or_zero
-    from testbed_bringup.bags.replay import bag_parameters, WHEEL_NAMES
+    from testbed_bringup.bags.contract import WHEEL_NAMES
+    from testbed_bringup.bags.replay import bag_parameters
     values = parameter_values(bag_parameters(bag))
     runtime, _ = build_runtime(values)
     inputs = ControllerInputs(runtime, values['imu_frame_ids'],

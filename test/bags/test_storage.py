@@ -219,6 +219,8 @@ def test_writer_refuses_to_overwrite_and_unknown_types(bags):
 
 
 def test_contract_covers_the_documented_topics():
+    from attitude_control.nodes import topics
+    assert contract.WHEEL_NAMES == topics.WHEEL_NAMES
     doc = (Path(__file__).resolve().parents[2] / 'docs' / 'interfaces.md').read_text()
     for name, (msgtype, _) in contract.TOPICS.items():
         assert f'`{name.lstrip("/")}`' in doc or f'`{name}`' in doc, name

@@ -41,10 +41,10 @@ class Monitor(TickJoiner):
         self._sub_ref = node.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE,
                                                  self.on_ref, deep_rel)
         self._sub_volt = node.create_subscription(Vector3Stamped, topics.VOLTAGE_TELEMETRY,
-                                                  self._vector_into('e_a'), deep_rel)
+                                                  self.vector_into('e_a'), deep_rel)
         node.create_subscription(JointState, topics.WHEELS_STATE, self.on_wheels, deep_be)
         if record:      # only the plots need these
-            node.create_subscription(Vector3Stamped, topics.SLIDING, self._vector_into('s'),
+            node.create_subscription(Vector3Stamped, topics.SLIDING, self.vector_into('s'),
                                      deep_rel)
             node.create_subscription(Float64MultiArray, topics.INERTIA_ESTIMATE, self.on_J,
                                      deep_rel)

@@ -14,11 +14,10 @@ import numpy as np
 
 from attitude_control import quaternion as Q
 from attitude_control.error_kinematics import euler_errors_321
+from .bags.contract import WHEEL_NAMES
 from .metrics import MetricsAccumulator
 from .recorder import DecimatingRecorder
 from .runner import CHANNELS
-
-WHEEL_NAMES = ('wheel_x', 'wheel_y', 'wheel_z')
 
 
 def stamp_s(stamp):
@@ -95,7 +94,7 @@ class TickJoiner:
             tick.q_d = Q.from_xyzw(r.x, r.y, r.z, r.w)
             self._flush()
 
-    def _vector_into(self, field):
+    def vector_into(self, field):
         """Callback storing a Vector3Stamped's vector as ``field`` of its period's tick."""
         def on_vector(msg):
             tick = self._tick(msg.header.stamp, field)

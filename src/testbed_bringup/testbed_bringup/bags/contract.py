@@ -23,9 +23,9 @@ TOPICS = {
     '/clock': ('rosgraph_msgs/msg/Clock', RELIABLE),
 }
 
-#: What the replay harness feeds the controller core, and what it compares.
-CONTROLLER_INPUTS = ('/imu/data', '/wheels/state', '/estop')
-CONTROLLER_OUTPUT = '/wheels/voltage_cmd'
+#: wheels/state joint names, in wheel order x, y, z (attitude_control.nodes.topics has them
+#: too, beside the QoS profiles that need rclpy; a test keeps the two equal).
+WHEEL_NAMES = ('wheel_x', 'wheel_y', 'wheel_z')
 
 
 def resolve(name, namespace=''):

@@ -67,11 +67,11 @@ def evaluate(bag, period_s=None, transient_s=None, e_max_V=None, attitude='auto'
                                  'it (testbed-evaluate --e-max V)')
     join = TickJoiner(period_s, transient_s, e_max_V, record=record)
     handlers = {att_t: join.on_truth if attitude == 'truth' else join.on_imu,
-                ref_t: join.on_ref, volt_t: join._vector_into('e_a'),
+                ref_t: join.on_ref, volt_t: join.vector_into('e_a'),
                 resolve('wheels/state', namespace): join.on_wheels}
     if record:
         for topic, handler in ((resolve('controller/sliding_surface', namespace),
-                                join._vector_into('s')),
+                                join.vector_into('s')),
                                (resolve('controller/inertia_estimate', namespace), join.on_J),
                                (resolve('controller/disturbance_estimate', namespace),
                                 join.on_tau)):

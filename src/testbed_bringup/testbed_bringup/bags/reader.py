@@ -92,6 +92,7 @@ class Bag:
         self.metadata = None
         self.problems = []
         self.custom_data = {}
+        self.promised = {}          # topic -> messages metadata.yaml says it has
         if not self.path.exists():
             raise BagError(self.path, 'no such file or directory')
         if self.path.is_dir():
@@ -115,13 +116,13 @@ class Bag:
                                       'file')
         self.storage = SUFFIXES.get(self.files[0].suffix, 'unknown')
         self.topics = {}
-        self._conns = []            # (file, [connections]) of the files that opened
+        self._readers = {}          # file -> its open rosbags Reader
         self._damaged = {}          # file -> problem, for files rosbags cannot open
         for f in self.files:
             self._index(f)
         if self.metadata is not None:
             self._merge_metadata()
-        if self._damaged and not self._conns and not self.topics:
+        if self._damaged and not self._readers and not self.topics:
             raise BagError(self.path, '; '.join(
                 p if f == self.path else f'{f.name}: {p}' for f, p in self._damaged.items()), {})
         if not self.topics or (not self._damaged and self.message_count == 0):
@@ -130,20 +131,20 @@ class Bag:
 
     # --- opening ------------------------------------------------------------------------
     def _index(self, f):
-        from rosbags.rosbag2 import Reader, ReaderError
+        from rosbags.rosbag2 import Reader
         if f.stat().st_size == 0:
             self._damaged[f] = 'the storage file is empty (0 bytes)'
             return
         try:
             reader = Reader(f)
             reader.open()
-        except (ReaderError, Exception) as exc:          # noqa: B902 (sqlite, zstd, struct)
+        except Exception as exc:            # noqa: B902 (rosbags' ReaderError, sqlite, zstd)
             self._damaged[f] = _describe(f, exc)
             if f.suffix == '.mcap':
                 for topic, msgtype in _stream_mcap_channels(f):
                     self.topics.setdefault(topic, TopicInfo(topic, msgtype))
             return
-        self._conns.append((f, reader))
+        self._readers[f] = reader
         for c in reader.connections:
             info = self.topics.setdefault(c.topic, TopicInfo(c.topic, c.msgtype))
             info.count += c.msgcount
@@ -152,13 +153,12 @@ class Bag:
             info.qos = info.qos or qos
 
     def _merge_metadata(self):
-        promised = {}
         for entry in self.metadata.get('topics_with_message_count') or []:
             tm = entry.get('topic_metadata') or {}
             name = tm.get('name')
             if not name:
                 continue
-            promised[name] = int(entry.get('message_count') or 0)
+            self.promised[name] = int(entry.get('message_count') or 0)
             info = self.topics.setdefault(name, TopicInfo(name, tm.get('type', '')))
             qos = _yaml_qos(tm.get('offered_qos_profiles'))
             if qos:
@@ -168,14 +168,13 @@ class Bag:
                     f'{name}: metadata.yaml offers {_short(qos)}, the storage file '
                     f'{_short(info.storage_qos)} (messages read from the storage file; '
                     "played with metadata.yaml's)")
-        self.promised = promised
 
     def _typestore(self):
         """Jazzy's store, plus any type the bag defines that Jazzy does not have."""
         from rosbags.typesys import get_types_from_idl, get_types_from_msg
         store = jazzy()
         missing = {}
-        for _, reader in self._conns:
+        for reader in self._readers.values():
             for c in reader.connections:
                 if c.msgtype not in store.types and c.msgtype not in missing:
                     missing[c.msgtype] = c
@@ -227,7 +226,7 @@ class Bag:
                 if f.suffix == '.mcap':
                     yield from self._salvage(f, wanted, read, decode, problems, partial_ok)
                 continue
-            reader = dict(self._conns)[f]
+            reader = self._readers[f]
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             if not conns:
                 continue
@@ -287,11 +286,10 @@ class Bag:
 
     def _check_counts(self, wanted, read, undecodable, problems, partial_ok):
         short = []
-        promised = getattr(self, 'promised', {})
         for name, info in sorted(self.topics.items()):
             if wanted is not None and name not in wanted:
                 continue
-            expected = max(info.count, promised.get(name, 0))
+            expected = max(info.count, self.promised.get(name, 0))
             got = read.get(name, 0) + undecodable.get(name, 0)
             if got < expected:
                 short.append(f'{name}: {read.get(name, 0)} of {expected} messages read')
@@ -309,9 +307,9 @@ class Bag:
         return list(self.messages(topics, decode, partial_ok))
 
     def close(self):
-        for _, reader in self._conns:
+        for reader in self._readers.values():
             reader.close()
-        self._conns = []
+        self._readers = {}
 
     def __enter__(self):
         return self

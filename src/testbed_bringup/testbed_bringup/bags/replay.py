@@ -24,12 +24,11 @@ from attitude_control.controller_inputs import ControllerInputs
 from attitude_control.controller_params import build_runtime, parameter_values
 from attitude_control.runtime import finite_or_zero
 from . import cdr_fields
-from .contract import resolve
+from .contract import resolve, WHEEL_NAMES
 from .reader import BagError
 
 PARAMS_KEY = 'testbed.controller_params'
 TIME_MODE_KEY = 'testbed.time_mode'
-WHEEL_NAMES = ('wheel_x', 'wheel_y', 'wheel_z')
 
 
 class ReplayError(BagError):

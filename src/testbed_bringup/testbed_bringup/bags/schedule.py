@@ -63,9 +63,3 @@ def build(messages, rate=1.0, topics=None, remaps=None):
     items = [((t - t0) * scale, remaps.get(topic, topic), topic, data)
              for t, topic, data in chosen]
     return Schedule(items, t0, rate)
-
-
-def timing_errors(due_s, published_s):
-    """Per-message lateness (s) of publications against their due times (both relative to
-    the start of playback)."""
-    return [p - d for d, p in zip(due_s, published_s)]
