@@ -39,38 +39,60 @@ def _quat(target, q):
     target.x, target.y, target.z, target.w = Q.to_xyzw(q)
 
 
+# Each message: a ``_fill_*`` function writes what changes every instant, the builder of the
+# same name sets the constant fields once and fills the rest; ReusedMessages refills its own.
+
+def _fill_imu_raw(msg, stamp_ns, sample):
+    _set_stamp(msg.header.stamp, stamp_ns)
+    _vec(msg.angular_velocity, sample.gyro_rad_s)
+    _vec(msg.linear_acceleration, sample.accel_m_s2)
+    return msg
+
+
 def imu_raw(stamp_ns, sample, gyro_var, accel_var, frame_id=topics.IMU_FRAME):
     """sensor_msgs/Imu of a GY-80 sample: gyro rad/s, specific force m/s^2, no orientation
     (REP-145: orientation_covariance[0] = -1), diagonal covariances."""
     msg = Imu()
-    msg.header.stamp = time_msg(stamp_ns)
     msg.header.frame_id = frame_id
     msg.orientation_covariance = [-1.0] + [0.0] * 8
-    _vec(msg.angular_velocity, sample.gyro_rad_s)
     msg.angular_velocity_covariance = _diag3(gyro_var)
-    _vec(msg.linear_acceleration, sample.accel_m_s2)
     msg.linear_acceleration_covariance = _diag3(accel_var)
+    return _fill_imu_raw(msg, stamp_ns, sample)
+
+
+def _fill_magnetic_field(msg, stamp_ns, sample):
+    _set_stamp(msg.header.stamp, stamp_ns)
+    _vec(msg.magnetic_field, sample.mag_T)
     return msg
 
 
 def magnetic_field(stamp_ns, sample, mag_var, frame_id=topics.IMU_FRAME):
     """sensor_msgs/MagneticField of a GY-80 sample, tesla."""
     msg = MagneticField()
-    msg.header.stamp = time_msg(stamp_ns)
     msg.header.frame_id = frame_id
-    _vec(msg.magnetic_field, sample.mag_T)
     msg.magnetic_field_covariance = _diag3(mag_var)
+    return _fill_magnetic_field(msg, stamp_ns, sample)
+
+
+def _fill_joint_state(msg, stamp_ns, position_rad, velocity_rad_s):
+    _set_stamp(msg.header.stamp, stamp_ns)
+    msg.position = array.array('d', [float(x) for x in position_rad])
+    msg.velocity = array.array('d', [float(x) for x in velocity_rad_s])
     return msg
 
 
 def joint_state(stamp_ns, position_rad, velocity_rad_s):
     """sensor_msgs/JointState wheel_x, wheel_y, wheel_z: rad and rad/s relative to the body."""
     msg = JointState()
-    msg.header.stamp = time_msg(stamp_ns)
     msg.header.frame_id = topics.BODY_FRAME
     msg.name = list(topics.WHEEL_NAMES)
-    msg.position = [float(x) for x in position_rad]
-    msg.velocity = [float(x) for x in velocity_rad_s]
+    return _fill_joint_state(msg, stamp_ns, position_rad, velocity_rad_s)
+
+
+def _fill_ground_truth(msg, stamp_ns, q, omega):
+    _set_stamp(msg.header.stamp, stamp_ns)
+    _quat(msg.pose.pose.orientation, q)
+    _vec(msg.twist.twist.angular, omega)
     return msg
 
 
@@ -78,11 +100,16 @@ def ground_truth(stamp_ns, q, omega):
     """nav_msgs/Odometry: body in the lab (pose.orientation = to_xyzw(q)), body rate in
     twist.angular (rad/s, body axes = child frame base_link)."""
     msg = Odometry()
-    msg.header.stamp = time_msg(stamp_ns)
     msg.header.frame_id = topics.LAB_FRAME
     msg.child_frame_id = topics.BODY_FRAME
-    _quat(msg.pose.pose.orientation, q)
-    _vec(msg.twist.twist.angular, omega)
+    return _fill_ground_truth(msg, stamp_ns, q, omega)
+
+
+def _fill_imu_data(msg, stamp_ns, data):
+    _set_stamp(msg.header.stamp, stamp_ns)
+    _quat(msg.orientation, data.q)
+    _vec(msg.angular_velocity, data.angular_velocity_rad_s)
+    _vec(msg.linear_acceleration, data.linear_acceleration_m_s2)
     return msg
 
 
@@ -90,15 +117,11 @@ def imu_data(stamp_ns, data, orientation_var, gyro_var, accel_var,
              frame_id=topics.IMU_FRAME):
     """sensor_msgs/Imu of imu/data: orientation of the body in the lab, rates, acceleration."""
     msg = Imu()
-    msg.header.stamp = time_msg(stamp_ns)
     msg.header.frame_id = frame_id
-    _quat(msg.orientation, data.q)
     msg.orientation_covariance = _diag3(orientation_var)
-    _vec(msg.angular_velocity, data.angular_velocity_rad_s)
     msg.angular_velocity_covariance = _diag3(gyro_var)
-    _vec(msg.linear_acceleration, data.linear_acceleration_m_s2)
     msg.linear_acceleration_covariance = _diag3(accel_var)
-    return msg
+    return _fill_imu_data(msg, stamp_ns, data)
 
 
 def clock(stamp_ns):
@@ -117,10 +140,10 @@ class ReusedMessages:
     Building a message costs 2-13 us in rclpy (nested messages, covariance arrays), about a
     third of the plant node's work per lockstep period; publishing copies the message into the
     middleware at once, so one object per topic can be refilled and published again (as the
-    controller node does with its command). Each method returns that object with exactly the
-    content of the module function of the same name; the constant fields (frame ids, joint
-    names, covariances) are set once here. Hold on to a returned message only until the next
-    call of the same method.
+    controller node does with its command). Each method returns that object with the content
+    of the builder of the same name (both use the same ``_fill_*``); the constant fields (frame
+    ids, joint names, covariances) are set once here. Hold on to a returned message only until
+    the next call of the same method.
     """
 
     def __init__(self, orientation_var, imu_data_gyro_var, gyro_var, accel_var, mag_var,
@@ -137,49 +160,28 @@ class ReusedMessages:
 
     def joint_state(self, stamp_ns, position_rad, velocity_rad_s):
         """:func:`joint_state`, refilled."""
-        msg = self._wheels
-        _set_stamp(msg.header.stamp, stamp_ns)
-        msg.position = array.array('d', [float(x) for x in position_rad])
-        msg.velocity = array.array('d', [float(x) for x in velocity_rad_s])
-        return msg
+        return _fill_joint_state(self._wheels, stamp_ns, position_rad, velocity_rad_s)
 
     def imu_data(self, stamp_ns, data):
         """:func:`imu_data` with the covariances of the constructor, refilled."""
-        msg = self._imu_data
-        _set_stamp(msg.header.stamp, stamp_ns)
-        _quat(msg.orientation, data.q)
-        _vec(msg.angular_velocity, data.angular_velocity_rad_s)
-        _vec(msg.linear_acceleration, data.linear_acceleration_m_s2)
-        return msg
+        return _fill_imu_data(self._imu_data, stamp_ns, data)
 
     def imu_raw(self, stamp_ns, sample):
         """:func:`imu_raw` with the covariances of the constructor, refilled."""
-        msg = self._imu_raw
-        _set_stamp(msg.header.stamp, stamp_ns)
-        _vec(msg.angular_velocity, sample.gyro_rad_s)
-        _vec(msg.linear_acceleration, sample.accel_m_s2)
-        return msg
+        return _fill_imu_raw(self._imu_raw, stamp_ns, sample)
 
     def magnetic_field(self, stamp_ns, sample):
         """:func:`magnetic_field` with the covariance of the constructor, refilled."""
-        msg = self._mag
-        _set_stamp(msg.header.stamp, stamp_ns)
-        _vec(msg.magnetic_field, sample.mag_T)
-        return msg
+        return _fill_magnetic_field(self._mag, stamp_ns, sample)
 
     def ground_truth(self, stamp_ns, q, omega):
         """:func:`ground_truth`, refilled."""
-        msg = self._truth
-        _set_stamp(msg.header.stamp, stamp_ns)
-        _quat(msg.pose.pose.orientation, q)
-        _vec(msg.twist.twist.angular, omega)
-        return msg
+        return _fill_ground_truth(self._truth, stamp_ns, q, omega)
 
     def clock(self, stamp_ns):
         """:func:`clock`, refilled."""
-        msg = self._clock
-        _set_stamp(msg.clock, stamp_ns)
-        return msg
+        _set_stamp(self._clock.clock, stamp_ns)
+        return self._clock
 
 
 class _ZeroImu:
