@@ -71,8 +71,8 @@ def wait_for(predicate, timeout_s, period_s=0.01):
 
 
 class OutputNode:
-    """A node process (``python -m module --ros-args ...``) whose output a thread collects
-    while it runs (for tests that read the log as it happens)."""
+    """A node process (``python -m module --ros-args ...``) whose stdout and stderr threads
+    collect while it runs (for tests that read the log as it happens)."""
 
     def __init__(self, module, *params, params_file=None, ros_args=()):
         cmd = [sys.executable, '-m', module, '--ros-args']
@@ -81,25 +81,33 @@ class OutputNode:
         cmd += list(ros_args)
         for prm in params:
             cmd += ['-p', prm]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True)
-        self.lines = []
-        self._t = threading.Thread(target=self._pump, daemon=True)
-        self._t.start()
+        self.out, self.err = [], []
+        self._threads = [threading.Thread(target=self._pump, args=(stream, lines), daemon=True)
+                         for stream, lines in ((self.proc.stdout, self.out),
+                                               (self.proc.stderr, self.err))]
+        for t in self._threads:
+            t.start()
 
-    def _pump(self):
-        for line in self.proc.stdout:
-            self.lines.append(line)
+    @staticmethod
+    def _pump(stream, lines):
+        for line in stream:
+            lines.append(line)
 
     @property
     def output(self):
-        """Everything the process printed so far."""
-        return ''.join(self.lines)
+        """Everything the process printed so far (stdout, then stderr)."""
+        return ''.join(self.out) + ''.join(self.err)
+
+    def _join(self):
+        for t in self._threads:
+            t.join(2.0)
 
     def wait(self, timeout_s):
         """Wait for exit; returns the exit code."""
         rc = self.proc.wait(timeout_s)
-        self._t.join(2.0)
+        self._join()
         return rc
 
     def kill(self):
@@ -108,16 +116,17 @@ class OutputNode:
             self.proc.kill()
             self.proc.wait(10)
 
-    def stop(self):
-        """SIGINT (the clean shutdown path of main()), SIGKILL after 10 s; the exit code."""
+    def stop(self, timeout_s=15.0):
+        """SIGINT (the clean shutdown path of main()), SIGKILL after ``timeout_s``; the exit
+        code."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
-                self.proc.wait(10)
+                self.proc.wait(timeout_s)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(10)
-        self._t.join(2.0)
+        self._join()
         return self.proc.returncode
 
 

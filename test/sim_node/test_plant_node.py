@@ -8,9 +8,6 @@ Every wait polls with a deadline (robust on a loaded 2-core machine).
 """
 import math
 import pathlib
-import signal
-import subprocess
-import sys
 import threading
 import time
 
@@ -20,7 +17,7 @@ import yaml
 
 from attitude_control import quaternion as Q
 from attitude_control.nodes import topics
-from ros_helpers import wait_for
+from ros_helpers import OutputNode, wait_for
 from sim_plant import ros_params
 from sim_plant.plant import Plant
 from sim_plant.sensors import DEG
@@ -51,50 +48,6 @@ def flat_yaml():
                        else {f'{prefix}{k}': v})
         return out
     return flatten(yaml.safe_load(PARAMS.read_text())['sim_plant']['ros__parameters'])
-
-
-class PlantProcess:
-    """The plant node in a child process; output collected by a thread."""
-
-    def __init__(self, *params, params_file=PARAMS):
-        cmd = [sys.executable, '-m', 'sim_plant.nodes.plant_node', '--ros-args']
-        if params_file is not None:
-            cmd += ['--params-file', str(params_file)]
-        for prm in params:
-            cmd += ['-p', prm]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True)
-        self.out, self.err = [], []
-        self._threads = [threading.Thread(target=self._pump, args=(s, b), daemon=True)
-                         for s, b in ((self.proc.stdout, self.out),
-                                      (self.proc.stderr, self.err))]
-        for t in self._threads:
-            t.start()
-
-    @staticmethod
-    def _pump(stream, buf):
-        for line in stream:
-            buf.append(line)
-
-    @property
-    def output(self):
-        return ''.join(self.out) + ''.join(self.err)
-
-    def wait(self, timeout_s):
-        rc = self.proc.wait(timeout_s)
-        for t in self._threads:
-            t.join(2.0)
-        return rc
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(15)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(10)
-        return self.proc.returncode
 
 
 class Peer:
@@ -207,9 +160,9 @@ def peer():
     p.close()
 
 
-def run_plant(*params):
-    proc = PlantProcess(*params)
-    return proc
+def run_plant(*params, params_file=PARAMS):
+    """The plant node in a child process, its output collected as it runs."""
+    return OutputNode('sim_plant.nodes.plant_node', *params, params_file=params_file)
 
 
 def test_lockstep_steps_once_per_command_and_equals_the_in_process_plant(peer):
@@ -413,7 +366,7 @@ def test_bad_parameters_refuse_to_start(tmp_path):
         (write_params(tmp_path, 'imu_rate', sensors__imu_rate_hz=150.0),
          'sensors.imu_rate_hz', 'integer multiple'),
     ]
-    procs = [(PlantProcess(params_file=path), name, text) for path, name, text in cases]
+    procs = [(run_plant(params_file=path), name, text) for path, name, text in cases]
     for proc, name, text in procs:
         try:
             rc = proc.wait(STARTUP_S)
