@@ -20,10 +20,10 @@ import time
 import numpy as np
 import yaml
 
+from attitude_control import cdr_fields
 from attitude_control.controller_inputs import ControllerInputs
 from attitude_control.controller_params import build_runtime, parameter_values
 from attitude_control.runtime import finite_or_zero
-from . import cdr_fields
 from .contract import resolve, WHEEL_NAMES
 from .reader import BagError
 
