@@ -48,6 +48,7 @@ class LeanExecutor(SingleThreadedExecutor):
         self.cold_guard_s = float(cold_guard_s)     # no cold poll this close before a timer
         self._next_cold = 0.0
         self._wait_sets = {}            # entity counts -> a reusable _rclpy.WaitSet
+        self._hot_key = self._hot = None
 
     def spin_once(self, timeout_sec=None):
         """Wait up to ``timeout_sec`` (None: forever) and run every callback that is ready.
@@ -106,29 +107,32 @@ class LeanExecutor(SingleThreadedExecutor):
         return True
 
     def _spin_hot(self, nodes, timeout_sec):
-        subs, timers, guards = [], [], []
-        for node in nodes:
-            subs += node._subscriptions
-            timers += node._timers
-            guards += node._guards
-        own = [self._guard, self._sigint_gc]
-        with ExitStack() as stack:
-            stack.enter_context(self._context.handle)
-            subs = _entered(stack, subs)
-            timers = _entered(stack, timers)
-            guards = _entered(stack, guards)
-            ws = self._wait_set(len(subs), len(guards) + len(own), len(timers), 0, 0)
+        subs, timers, guards = self._hot_entities(nodes)
+        own = (self._guard, self._sigint_gc)
+        held = []                 # each handle is held for the wait (as rclpy's executor does)
+        try:
+            self._context.handle.__enter__()
+            held.append(self._context.handle)
+            subs = _held(subs, held)
+            timers = _held(timers, held)
+            guards = _held(guards, held)
+            ws = self._wait_set(len(subs), len(guards) + 2, len(timers), 0, 0)
             for s in subs:
                 ws.add_subscription(s.handle)
             for t in timers:
                 ws.add_timer(t.handle)
-            for g in guards + own:
+            for g in guards:
+                ws.add_guard_condition(g.handle)
+            for g in own:
                 ws.add_guard_condition(g.handle)
             if not self._wait(ws, timeout_sec):
                 return
             subs_ready = ws.get_ready_entities('subscription')
-            timers_ready = ws.get_ready_entities('timer')
+            timers_ready = ws.get_ready_entities('timer') if timers else ()
             guards_ready = ws.get_ready_entities('guard_condition') if guards else ()
+        finally:
+            for h in reversed(held):
+                h.__exit__(None, None, None)
         if timers_ready:
             for t in timers:
                 if t.handle.pointer in timers_ready:
@@ -140,6 +144,17 @@ class LeanExecutor(SingleThreadedExecutor):
         for g in guards:
             if g.handle.pointer in guards_ready and g.callback is not None:
                 g.callback()
+
+    def _hot_entities(self, nodes):
+        """(subscriptions, timers, guard conditions) of ``nodes``, rebuilt only when a node's
+        entity lists changed (the common case is the same lists on every spin)."""
+        key = tuple((tuple(n._subscriptions), tuple(n._timers), tuple(n._guards))
+                    for n in nodes)
+        if key != self._hot_key:
+            self._hot_key = key
+            self._hot = (tuple(s for k in key for s in k[0]), tuple(t for k in key for t in k[1]),
+                         tuple(g for k in key for g in k[2]))
+        return self._hot
 
     def _spin_cold(self, nodes):
         services, waitables = [], []
@@ -185,6 +200,21 @@ def _entered(stack, entities):
             stack.enter_context(e.handle)
         except InvalidHandle:
             continue
+        live.append(e)
+    return live
+
+
+def _held(entities, held):
+    """The entities whose handle is still valid; each handle entered and appended to ``held``
+    (the caller exits them). Plain calls: an ExitStack cost ~1.5 us per entity here."""
+    live = []
+    for e in entities:
+        h = e.handle
+        try:
+            h.__enter__()
+        except InvalidHandle:
+            continue
+        held.append(h)
         live.append(e)
     return live
 
