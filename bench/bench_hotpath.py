@@ -7,10 +7,10 @@ it, plant and controller coupled in a closed loop, each part timed per period:
   with the sensor model as ``bench_graph`` section 3 runs it (noise and encoder quantisation
   off) and as the main job runs it (GY-80 noise, bias, quantisation, encoder quantisation on);
 * the plant node's message building of one instant (wheels/state, imu/data, ground truth,
-  /clock; ``sim_plant.nodes.conversions``);
+  /clock; ``sim_plant.nodes.conversions``: message objects before, serialized CDR since);
 * the controller: unpacking and checking imu/data and wheels/state (the node's
-  ``conversions`` and ``input_checks``), then ``ControllerRuntime.on_attitude / on_wheels /
-  step``.
+  ``conversions`` on objects before, ``cdr_fields`` on the CDR since, and ``input_checks``),
+  then ``ControllerRuntime.on_attitude / on_wheels / step``.
 
 Old and new side by side in the same run: the worker runs once on the checked-out ``src/`` and
 once on a copy of ``src/`` at ``BASE`` (``git archive``, put first on ``PYTHONPATH``, which
@@ -74,7 +74,20 @@ def closed_loop(noise, n, timed=True):
     snap = rt.lockstep_poll(10.0, True)
     frames = ('imu_link', 'base_link')
     wall = 10.0
-    if hasattr(pconv, 'ReusedMessages'):        # what the plant node builds with
+    if hasattr(cconv, 'imu_fields'):             # the inputs as message objects
+        imu_fields, wheel_fields = cconv.imu_fields, cconv.wheel_fields
+    else:                                        # serialized, read by cdr_fields
+        from attitude_control import cdr_fields
+        imu_fields, wheel_fields = cdr_fields.imu_fields, cdr_fields.joint_state_fields
+    if hasattr(pconv, 'Outgoing'):               # serialized messages (cdr_encode)
+        msgs = pconv.Outgoing(sens.orientation_var, sens.imu_data_gyro_var, sens.gyro_var,
+                              sens.accel_var, sens.mag_var)
+        build_wheels, build_truth, build_clock = (msgs.joint_state, msgs.ground_truth,
+                                                  msgs.clock)
+
+        def build_imu(stamp_ns, data):
+            return msgs.imu_data(stamp_ns, data)
+    elif hasattr(pconv, 'ReusedMessages'):      # reused message objects
         msgs = pconv.ReusedMessages(sens.orientation_var, sens.imu_data_gyro_var,
                                     sens.gyro_var, sens.accel_var, sens.mag_var)
         build_wheels, build_truth, build_clock = (msgs.joint_state, msgs.ground_truth,
@@ -96,9 +109,9 @@ def closed_loop(noise, n, timed=True):
         build_truth(snap.stamp_ns, snap.q, snap.omega)
         build_clock(snap.stamp_ns)
         t1 = clock()
-        stamp, frame, xyzw, omega = cconv.imu_fields(imu)
+        stamp, frame, xyzw, omega = imu_fields(imu)
         q, w = check_attitude(xyzw, omega, frame, frames, 1e-3)
-        wstamp, names, velocity = cconv.wheel_fields(wheels)
+        wstamp, names, velocity = wheel_fields(wheels)
         Omega = check_wheels(names, velocity, topics.WHEEL_NAMES)
         t2 = clock()
         ctl.on_attitude(stamp, q, w, stamp)

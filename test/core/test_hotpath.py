@@ -1,6 +1,7 @@
 """The per-period hot paths on Python floats give the numbers of their numpy array form, bit for
 bit (bench/bench_hotpath.py): the GY-80 model with its random stream, the tracking error, the
-sliding-mode and adaptive laws with their estimators, and the plant's reused messages.
+sliding-mode and adaptive laws with their estimators (the plant's serialized messages are
+checked in test/graph/test_conversions.py).
 
 The references below are the array forms the fast paths replaced, kept here verbatim."""
 import math
@@ -256,27 +257,3 @@ def test_adaptive_sliding_law_equals_the_array_form(case):
         np.testing.assert_array_equal(law.estimators.tau_hat, ref_law.tau_hat)
         adapted += tele.adapting
     assert 50 < adapted < 300                             # both branches of the gate ran
-
-
-# ------------------------------------------------------------------ plant messages
-def test_reused_plant_messages_equal_freshly_built_ones():
-    from sim_plant.nodes import conversions as conv
-    from sim_plant.sim_runtime import ImuData
-    rng = np.random.default_rng(4)
-    ori, gdat, graw, acc, mag = ((0.1, 0.2, 0.3), (0.0, 0.0, 0.0), (1e-5, 2e-5, 3e-5),
-                                 (4e-4, 5e-4, 6e-4), (7e-9, 8e-9, 9e-9))
-    msgs = conv.ReusedMessages(ori, gdat, graw, acc, mag)
-    sample = GY80Model(GY80Params(), seed=1)
-    for k in range(5):
-        stamp = int(rng.integers(0, 10 ** 12))
-        q = Q.normalize(rng.normal(size=4))
-        w, a = rng.normal(size=3), rng.normal(size=3)
-        data = ImuData(q=q, angular_velocity_rad_s=w, linear_acceleration_m_s2=a)
-        s = sample.sample(0.01 * k, q, w)
-        pos, vel = tuple(rng.normal(size=3)), tuple(rng.normal(size=3))
-        assert msgs.joint_state(stamp, pos, vel) == conv.joint_state(stamp, pos, vel)
-        assert msgs.imu_data(stamp, data) == conv.imu_data(stamp, data, ori, gdat, acc)
-        assert msgs.imu_raw(stamp, s) == conv.imu_raw(stamp, s, graw, acc)
-        assert msgs.magnetic_field(stamp, s) == conv.magnetic_field(stamp, s, mag)
-        assert msgs.ground_truth(stamp, q, w) == conv.ground_truth(stamp, q, w)
-        assert msgs.clock(stamp) == conv.clock(stamp)

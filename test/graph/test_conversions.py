@@ -1,9 +1,19 @@
-"""The topic contract's message layouts against independent references (scipy, hand values)."""
+"""The topic contract's message layouts against independent references (scipy, hand values,
+rclpy's deserializer for the serialized messages the nodes publish)."""
 import math
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState, MagneticField
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from attitude_control import quaternion as Q
 from attitude_control import trajectories as T
@@ -13,8 +23,10 @@ from attitude_control.nodes import topics
 
 def test_reference_message_round_trip_and_ros_orientation():
     ref = T.section6_path().reference(12.3)
-    msg = conv.reference(conv.time_from_s(12.3), 12.3, ref)
+    raw = conv.Outgoing().reference(12_300_000_000, 12.3, ref)
+    msg = deserialize_message(raw, MultiDOFJointTrajectory)        # rclpy's own reader
     assert msg.header.frame_id == topics.LAB_FRAME and msg.joint_names == ['attitude']
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 300_000_000)
     r = msg.points[0].transforms[0].rotation
     # geometry_msgs/Quaternion is the body (desired frame) orientation in the lab: scipy reads
     # it as the active rotation desired -> lab, whose matrix is A(q_d)^T
@@ -38,16 +50,94 @@ def test_time_conversion_hand_values():
 
 
 def test_voltage_command_layout():
-    msg = conv.voltage_command([1.5, -2.0, math.pi])
+    msg = deserialize_message(conv.Outgoing().voltage_command([1.5, -2.0, math.pi]),
+                              Float64MultiArray)
     assert list(msg.data) == [1.5, -2.0, math.pi]
     assert msg.layout.dim[0].label == 'wheel_x,wheel_y,wheel_z' and msg.layout.dim[0].size == 3
+    assert msg.layout.dim[0].stride == 3 and msg.layout.data_offset == 0
+
+
+def test_telemetry_vector_layout():
+    msg = deserialize_message(conv.Outgoing().vector3_stamped(2_000_000_001, (0.5, -1.0, 1e-9)),
+                              Vector3Stamped)
+    assert msg.header.frame_id == topics.BODY_FRAME
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (2, 1)
+    assert (msg.vector.x, msg.vector.y, msg.vector.z) == (0.5, -1.0, 1e-9)
 
 
 def test_inertia_estimate_layout():
     J = np.array([[1.0, 0.1, 0.2], [0.1, 2.0, 0.3], [0.2, 0.3, 3.0]])
-    msg = conv.inertia_estimate(J)
+    msg = deserialize_message(conv.Outgoing().inertia_estimate(J), Float64MultiArray)
     assert list(msg.data) == [1.0, 0.1, 0.2, 2.0, 0.3, 3.0]
     assert msg.layout.dim[0].label == 'J11,J12,J13,J22,J23,J33'
+
+
+def _plant_reference_messages(stamp, data, sample, q, w, pos, vel, ori, gdat, graw, acc, mag):
+    """The plant's messages built field by field with rclpy's classes, as docs/interfaces.md
+    lays them out (the reference for the serialized ones)."""
+    def diag(v):
+        return [v[0], 0.0, 0.0, 0.0, v[1], 0.0, 0.0, 0.0, v[2]]
+
+    def vec(target, v):
+        target.x, target.y, target.z = (float(x) for x in v)
+
+    def quat(target, q):
+        target.x, target.y, target.z, target.w = float(q[1]), float(q[2]), float(q[3]), float(q[0])
+
+    t = Time(sec=stamp // 10 ** 9, nanosec=stamp % 10 ** 9)
+    wheels = JointState(name=['wheel_x', 'wheel_y', 'wheel_z'], position=list(pos),
+                        velocity=list(vel))
+    wheels.header.stamp, wheels.header.frame_id = t, 'base_link'
+    imu = Imu(orientation_covariance=diag(ori), angular_velocity_covariance=diag(gdat),
+              linear_acceleration_covariance=diag(acc))
+    imu.header.stamp, imu.header.frame_id = t, 'imu_link'
+    quat(imu.orientation, data.q)
+    vec(imu.angular_velocity, data.angular_velocity_rad_s)
+    vec(imu.linear_acceleration, data.linear_acceleration_m_s2)
+    raw = Imu(orientation_covariance=[-1.0] + [0.0] * 8, angular_velocity_covariance=diag(graw),
+              linear_acceleration_covariance=diag(acc))       # orientation: the default
+    raw.header.stamp, raw.header.frame_id = t, 'imu_link'
+    vec(raw.angular_velocity, sample.gyro_rad_s)
+    vec(raw.linear_acceleration, sample.accel_m_s2)
+    field = MagneticField(magnetic_field_covariance=diag(mag))
+    field.header.stamp, field.header.frame_id = t, 'imu_link'
+    vec(field.magnetic_field, sample.mag_T)
+    truth = Odometry(child_frame_id='base_link')
+    truth.header.stamp, truth.header.frame_id = t, 'lab'
+    quat(truth.pose.pose.orientation, q)
+    vec(truth.twist.twist.angular, w)
+    return {'joint_state': wheels, 'imu_data': imu, 'imu_raw': raw, 'magnetic_field': field,
+            'ground_truth': truth, 'clock': Clock(clock=t)}
+
+
+def test_plant_messages_decode_to_the_documented_layout():
+    """The plant's serialized messages, read back by rclpy, equal the messages built field by
+    field (frames, joint names, REP-145 covariance flag, covariance diagonals, values)."""
+    from sim_plant.nodes import conversions as plant_conv
+    from sim_plant.sensors import GY80Model, GY80Params
+    from sim_plant.sim_runtime import ImuData
+    rng = np.random.default_rng(4)
+    ori, gdat, graw, acc, mag = ((0.1, 0.2, 0.3), (0.0, 0.0, 0.0), (1e-5, 2e-5, 3e-5),
+                                 (4e-4, 5e-4, 6e-4), (7e-9, 8e-9, 9e-9))
+    out = plant_conv.Outgoing(ori, gdat, graw, acc, mag)
+    gy80 = GY80Model(GY80Params(), seed=1)
+    types = {'joint_state': JointState, 'imu_data': Imu, 'imu_raw': Imu,
+             'magnetic_field': MagneticField, 'ground_truth': Odometry, 'clock': Clock}
+    for k in range(5):
+        stamp = int(rng.integers(0, 10 ** 12))
+        q = Q.normalize(rng.normal(size=4))
+        w, a = rng.normal(size=3), rng.normal(size=3)
+        data = ImuData(q=q, angular_velocity_rad_s=w, linear_acceleration_m_s2=a)
+        s = gy80.sample(0.01 * k, q, w)
+        pos, vel = tuple(rng.normal(size=3)), tuple(rng.normal(size=3))
+        expected = _plant_reference_messages(stamp, data, s, q, w, pos, vel, ori, gdat, graw,
+                                             acc, mag)
+        got = {'joint_state': out.joint_state(stamp, pos, vel),
+               'imu_data': out.imu_data(stamp, data), 'imu_raw': out.imu_raw(stamp, s),
+               'magnetic_field': out.magnetic_field(stamp, s),
+               'ground_truth': out.ground_truth(stamp, q, w), 'clock': out.clock(stamp)}
+        for name, raw in got.items():
+            assert deserialize_message(raw, types[name]) == expected[name], name
 
 
 def test_diagnostic_status_values_hand_formatted():

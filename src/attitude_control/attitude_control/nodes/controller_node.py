@@ -34,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from attitude_control import cdr_fields
 from attitude_control.controller_inputs import ControllerInputs
 from attitude_control.controller_params import build_runtime, PARAMETERS, READ_ONLY
 from attitude_control.runtime import finite_or_zero
@@ -68,7 +69,7 @@ class ControllerNode(Node):
         self._warned = {}
         self.pub_cmd = self.create_publisher(Float64MultiArray, topics.VOLTAGE_CMD,
                                              topics.COMMAND_QOS)
-        self._cmd_msg = conv.voltage_command([0.0, 0.0, 0.0])
+        self.out = conv.Outgoing()          # the per-period messages, serialized
         # Telemetry publishers without rclpy's default QoS-event handlers: each handler is one
         # more entity the executor re-adds to its wait set on every callback (~10 us each).
         q = topics.TELEMETRY_QOS
@@ -85,9 +86,10 @@ class ControllerNode(Node):
         self.pub_volt = pub(Vector3Stamped, topics.VOLTAGE_TELEMETRY)
         self.pub_status = pub(DiagnosticStatus, topics.CONTROLLER_STATUS)
         self.pub_diag = pub(DiagnosticArray, topics.DIAGNOSTICS, 10)
-        self.create_subscription(Imu, topics.IMU_DATA, self.on_imu, topics.SENSOR_QOS)
+        # raw: the inputs are read from their CDR (cdr_fields), as the bag replay reads them
+        self.create_subscription(Imu, topics.IMU_DATA, self.on_imu, topics.SENSOR_QOS, raw=True)
         self.create_subscription(JointState, topics.WHEELS_STATE, self.on_wheels,
-                                 topics.SENSOR_QOS)
+                                 topics.SENSOR_QOS, raw=True)
         self.create_subscription(Bool, topics.ESTOP, self.on_estop, topics.ESTOP_QOS)
         self.create_service(SetBool, topics.ARM_SERVICE, self.on_arm)
         self.create_service(Trigger, topics.RESET_ESTIMATES_SERVICE, self.on_reset)
@@ -127,18 +129,31 @@ class ControllerNode(Node):
             self.get_logger().warning(f'rejected {topic}: {reason} (0 V until re-armed)')
         self.publish_diagnostics()
 
-    def on_imu(self, msg):
-        """imu/data: orientation (body in lab) and body rates."""
-        stamp, frame, xyzw, omega = conv.imu_fields(msg)
+    def _undecodable(self, topic, exc):
+        reason = f'undecodable message: {exc}'
+        self.runtime.on_bad_input(topic, reason)      # counted, 0 V until re-armed
+        self._reject(topic, reason)
+
+    def on_imu(self, raw):
+        """imu/data (serialized): orientation (body in lab) and body rates."""
+        try:
+            stamp, frame, xyzw, omega = cdr_fields.imu_fields(raw)
+        except cdr_fields.CdrError as exc:
+            self._undecodable('imu/data', exc)
+            return
         problem = self.inputs.imu(stamp, frame, xyzw, omega, self._arrival(stamp))
         if problem:
             self._reject('imu/data', problem)
         else:
             self._maybe_step_sim()
 
-    def on_wheels(self, msg):
-        """wheels/state: wheel speeds relative to the body."""
-        stamp, names, velocity = conv.wheel_fields(msg)
+    def on_wheels(self, raw):
+        """wheels/state (serialized): wheel speeds relative to the body."""
+        try:
+            stamp, names, velocity = cdr_fields.joint_state_fields(raw)
+        except cdr_fields.CdrError as exc:
+            self._undecodable('wheels/state', exc)
+            return
         problem = self.inputs.wheels(stamp, names, velocity, self._arrival(stamp))
         if problem:
             self._reject('wheels/state', problem)
@@ -193,21 +208,21 @@ class ControllerNode(Node):
         """One period: step the runtime, publish command, reference and telemetry."""
         self.inputs.ticked(t)
         r = self.runtime.step(t)
-        stamp = conv.time_from_s(t) if self.sim else self.get_clock().now().to_msg()
+        stamp = int(round(t * 1e9)) if self.sim else self.get_clock().now().nanoseconds
         self.publish_command(finite_or_zero(r.e_a))
         if self.runtime.ticks % self.telemetry_decimation == 1 % self.telemetry_decimation:
             # (each message is built only when someone listens: ~25 us saved per topic)
             t_traj = t - (self.runtime.t_traj0 or t)
             if self.pub_ref.get_subscription_count():
-                self.pub_ref.publish(conv.reference(stamp, t_traj, r.reference))
+                self.pub_ref.publish(self.out.reference(stamp, t_traj, r.reference))
             for pub, field in ((self.pub_volt, 'e_a'), (self.pub_s, 's'),
                                (self.pub_err, 'euler_error'), (self.pub_tau, 'tau_hat')):
                 if pub.get_subscription_count():          # (euler_error is computed on read)
                     value = getattr(r, field)
                     if value is not None:
-                        pub.publish(conv.vector3_stamped(stamp, topics.BODY_FRAME, value))
+                        pub.publish(self.out.vector3_stamped(stamp, value))
             if r.J_hat is not None and self.pub_J.get_subscription_count():
-                self.pub_J.publish(conv.inertia_estimate(r.J_hat))
+                self.pub_J.publish(self.out.inertia_estimate(r.J_hat))
         if self.runtime.ticks % self.status_decimation == 1 or r.state != self._last_state:
             self.pub_status.publish(self._status(r))
         if r.state != self._last_state:
@@ -221,8 +236,7 @@ class ControllerNode(Node):
 
     def publish_command(self, e_a):
         self.last_cmd = list(e_a)
-        self._cmd_msg.data = self.last_cmd         # one message object, reused (hot path)
-        self.pub_cmd.publish(self._cmd_msg)
+        self.pub_cmd.publish(self.out.voltage_command(self.last_cmd))
 
     # --- status -----------------------------------------------------------------------
     def _status(self, r=None):

@@ -1,12 +1,11 @@
 """Core values <-> ROS messages for the controller: the one place where the topic contract's
-field layout is written for attitude_control nodes (docs/interfaces.md)."""
-from builtin_interfaces.msg import Duration, Time
+field layout is written for attitude_control nodes (docs/interfaces.md). The per-period
+messages go out serialized (:class:`Outgoing`); the inputs are read from their CDR by
+:mod:`attitude_control.cdr_fields`, the same reader the bag replay uses."""
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Transform, Twist, Vector3Stamped
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from attitude_control import quaternion as Q
+from attitude_control import cdr_encode, quaternion as Q
 from . import topics
 
 OK, WARN, ERROR, STALE = b'\x00', b'\x01', b'\x02', b'\x03'
@@ -23,63 +22,44 @@ def stamp_to_s(stamp):
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def imu_fields(msg):
-    """(stamp s, frame_id, orientation xyzw, angular velocity) of a sensor_msgs/Imu."""
-    o, w = msg.orientation, msg.angular_velocity
-    return (stamp_to_s(msg.header.stamp), msg.header.frame_id, (o.x, o.y, o.z, o.w),
-            (w.x, w.y, w.z))
+class Outgoing:
+    """The controller's per-period messages as serialized CDR, ready for ``publish``.
 
+    Each encoder of :mod:`attitude_control.cdr_encode` is built once with the constant fields
+    of docs/interfaces.md (frame ids, joint name, array labels); an encode is one ``struct``
+    pack of 1-2 us, where building and publishing an rclpy object cost 10-60 us a message
+    (bench/bench_cdr.py) in a node whose whole period is a few hundred microseconds.
+    Stamps are integer nanoseconds.
+    """
 
-def wheel_fields(msg):
-    """(stamp s, names, velocities) of a sensor_msgs/JointState."""
-    return stamp_to_s(msg.header.stamp), list(msg.name), list(msg.velocity)
+    def __init__(self):
+        self._cmd = cdr_encode.Float64MultiArray(
+            3, dims=[(','.join(topics.WHEEL_NAMES), 3, 3)])
+        self._J = cdr_encode.Float64MultiArray(
+            6, dims=[(','.join(topics.INERTIA_LABELS), 6, 6)])
+        self._vector = cdr_encode.Vector3Stamped(topics.BODY_FRAME)
+        self._ref = cdr_encode.MultiDOFJointTrajectory(topics.LAB_FRAME, ('attitude',))
 
+    def voltage_command(self, e_a):
+        """std_msgs/Float64MultiArray of three volts, wheel order x, y, z (layout.dim[0]
+        labelled with the wheel names)."""
+        return self._cmd.encode([float(v) for v in e_a])
 
-def voltage_command(e_a):
-    """std_msgs/Float64MultiArray of three volts, wheel order x, y, z."""
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=','.join(topics.WHEEL_NAMES), size=3,
-                                          stride=3)]
-    msg.data = [float(v) for v in e_a]
-    return msg
+    def vector3_stamped(self, stamp_ns, v):
+        """geometry_msgs/Vector3Stamped in the body frame."""
+        return self._vector.encode(stamp_ns, [float(x) for x in v])
 
+    def reference(self, stamp_ns, t_traj, ref):
+        """trajectory_msgs/MultiDOFJointTrajectory with one point: q_d (rotation, body in the
+        lab), omega_d, omega_dot_d (angular), time_from_start = ``t_traj`` s."""
+        return self._ref.encode(stamp_ns, Q.to_xyzw(ref.q_d), [float(x) for x in ref.omega_d],
+                                [float(x) for x in ref.omega_dot_d],
+                                max(0, int(round(t_traj * 1e9))))
 
-def vector3_stamped(stamp, frame_id, v):
-    """geometry_msgs/Vector3Stamped."""
-    msg = Vector3Stamped()
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.vector.x, msg.vector.y, msg.vector.z = (float(x) for x in v)
-    return msg
-
-
-def inertia_estimate(J):
-    """std_msgs/Float64MultiArray [J11, J12, J13, J22, J23, J33], kg m^2."""
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=','.join(topics.INERTIA_LABELS), size=6,
-                                          stride=6)]
-    msg.data = [float(J[0][0]), float(J[0][1]), float(J[0][2]), float(J[1][1]),
-                float(J[1][2]), float(J[2][2])]
-    return msg
-
-
-def reference(stamp, t_traj, ref):
-    """trajectory_msgs/MultiDOFJointTrajectory with one point: q_d, omega_d, omega_dot_d."""
-    msg = MultiDOFJointTrajectory()
-    msg.header.stamp = stamp
-    msg.header.frame_id = topics.LAB_FRAME
-    msg.joint_names = ['attitude']
-    tf = Transform()
-    tf.rotation.x, tf.rotation.y, tf.rotation.z, tf.rotation.w = Q.to_xyzw(ref.q_d)
-    vel, acc = Twist(), Twist()
-    vel.angular.x, vel.angular.y, vel.angular.z = (float(x) for x in ref.omega_d)
-    acc.angular.x, acc.angular.y, acc.angular.z = (float(x) for x in ref.omega_dot_d)
-    ns = max(0, int(round(t_traj * 1e9)))
-    point = MultiDOFJointTrajectoryPoint(
-        transforms=[tf], velocities=[vel], accelerations=[acc],
-        time_from_start=Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000))
-    msg.points = [point]
-    return msg
+    def inertia_estimate(self, J):
+        """std_msgs/Float64MultiArray [J11, J12, J13, J22, J23, J33], kg m^2."""
+        return self._J.encode([float(J[0][0]), float(J[0][1]), float(J[0][2]), float(J[1][1]),
+                               float(J[1][2]), float(J[2][2])])
 
 
 def reference_fields(msg):

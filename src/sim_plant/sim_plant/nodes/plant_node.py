@@ -45,6 +45,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState, MagneticField
 from std_msgs.msg import Bool, Float64MultiArray
 
+from attitude_control import cdr_fields
 from attitude_control.nodes import topics
 from attitude_control.nodes.runner import run_node
 from attitude_control.validation import ConfigError
@@ -83,8 +84,8 @@ class PlantNode(Node):
         self.rt = SimRuntime(self.cfg)
         cfg = self.cfg
         sens = self.rt.sensors
-        self.msgs = conv.ReusedMessages(sens.orientation_var, sens.imu_data_gyro_var,
-                                        sens.gyro_var, sens.accel_var, sens.mag_var)
+        self.msgs = conv.Outgoing(sens.orientation_var, sens.imu_data_gyro_var, sens.gyro_var,
+                                  sens.accel_var, sens.mag_var)
         self.pub_raw = self.create_publisher(Imu, topics.IMU_RAW, topics.SENSOR_QOS)
         self.pub_mag = self.create_publisher(MagneticField, topics.IMU_MAG, topics.SENSOR_QOS)
         self.pub_wheels = self.create_publisher(JointState, topics.WHEELS_STATE,
@@ -97,7 +98,7 @@ class PlantNode(Node):
                           if cfg.publish_clock else None)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.sub_cmd = self.create_subscription(Float64MultiArray, topics.VOLTAGE_CMD,
-                                                self._on_command, topics.COMMAND_QOS)
+                                                self._on_command, topics.COMMAND_QOS, raw=True)
         self.create_subscription(Bool, topics.ESTOP, self._on_estop, topics.ESTOP_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if cfg.time_mode == 'lockstep':
@@ -154,13 +155,19 @@ class PlantNode(Node):
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ inputs
-    def _on_command(self, msg):
-        res = self.rt.command(list(msg.data), time.monotonic())
+    def _on_command(self, raw):
+        """wheels/voltage_cmd, serialized (its data read by cdr_fields)."""
+        try:
+            data = cdr_fields.float64_array_data(raw)
+        except cdr_fields.CdrError as exc:
+            data, problem = None, f'undecodable message: {exc}'
+        else:
+            problem = f'got {len(data)} values'
+        res = self.rt.command(data, time.monotonic())
         if res.cause is not None:
             self.get_logger().warning(
-                f'rejected wheels/voltage_cmd ({res.cause}: need exactly 3 finite volts, got '
-                f'{len(msg.data)} values); holding 0 V '
-                f'[{sum(self.rt.rejected.values())} rejected so far]',
+                f'rejected wheels/voltage_cmd ({res.cause}: need exactly 3 finite volts, '
+                f'{problem}); holding 0 V [{sum(self.rt.rejected.values())} rejected so far]',
                 throttle_duration_sec=1.0)
         if res.ignored == 'before_start':
             self.get_logger().warning('wheels/voltage_cmd before the t0 state: ignored',
@@ -185,7 +192,9 @@ class PlantNode(Node):
                                                   if self.pub_imu_data is not None
                                                   else topics.IMU_DATA) >= 1)
         extra = all(self._has_subscriber(t) for t in self.cfg.wait_for_subscribers)
-        return sensors_read and extra and self.count_publishers(self.sub_cmd.topic_name) >= 1
+        # the command reader's matched count, not the graph's: a command sent before this
+        # reader matched the controller's writer would be lost
+        return sensors_read and extra and self.sub_cmd.get_publisher_count() >= 1
 
     def _has_subscriber(self, topic):
         """A subscriber is matched on ``topic``: for the plant's own topics the DataWriter's
@@ -223,7 +232,7 @@ class PlantNode(Node):
         """Publish one instant. What the controller waits for goes first (the critical path of a
         lockstep period): wheels/state and imu/data, or the raw IMU samples when an estimator
         makes imu/data; ground truth and /clock last."""
-        msgs = self.msgs          # one message object per topic, refilled (~30 us per period)
+        msgs = self.msgs          # serialized messages (conversions.Outgoing)
         wheels = msgs.joint_state(snap.stamp_ns, snap.wheel_position_rad,
                                   snap.wheel_velocity_rad_s)
         if self.pub_imu_data is not None and snap.imu_data is not None:
