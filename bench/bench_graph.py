@@ -27,6 +27,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.normpath(os.path.join(HERE, '..'))
 os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+sys.path.insert(0, os.path.join(REPO, 'src', 'testbed_bringup'))
+from testbed_bringup.dds_discovery import use_quick_discovery  # noqa: E402
+use_quick_discovery()       # as the main job does (config/fastdds_discovery.xml)
 
 ECHO = r"""
 import sys
@@ -44,6 +47,8 @@ try:
     rclpy.spin(n, executor=make_executor())
 except BaseException:
     pass
+finally:          # a participant that exits without shutting down slows later discoveries
+    rclpy.try_shutdown()
 """
 
 

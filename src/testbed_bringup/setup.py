@@ -21,7 +21,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/launch', rel('launch', '*.launch.py')),
-        ('share/' + package_name + '/config', rel('config', '*.yaml')),
+        ('share/' + package_name + '/config', rel('config', '*.yaml') + rel('config', '*.xml')),
         ('share/' + package_name + '/config/params', rel('config', 'params', '*.yaml')),
         ('share/' + package_name + '/config/scenarios', rel('config', 'scenarios', '*.yaml')),
     ],

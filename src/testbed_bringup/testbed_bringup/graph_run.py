@@ -8,6 +8,7 @@ import sys
 import tempfile
 import time
 
+from .dds_discovery import use_quick_discovery
 from .graph import config_dir
 from .graph_params import controller_params, plant_params, write_params_file
 from .processes import NodeProcess
@@ -37,19 +38,31 @@ class Monitor(TickJoiner):
                               reliability=ReliabilityPolicy.RELIABLE)
         deep_be = QoSProfile(depth=2000, history=HistoryPolicy.KEEP_LAST,
                              reliability=ReliabilityPolicy.BEST_EFFORT)
-        node.create_subscription(Odometry, topics.GROUND_TRUTH, self.on_truth, deep_rel)
+        self._node, self._odometry, self._deep_rel = node, Odometry, deep_rel
+        self._sub_truth = None          # opened last: it is the plant's start signal
+        # raw: the joiner reads the fields it needs from the CDR (tick_join's docstring)
         self._sub_ref = node.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE,
-                                                 self.on_ref, deep_rel)
+                                                 self.on_ref, deep_rel, raw=True)
         self._sub_volt = node.create_subscription(Vector3Stamped, topics.VOLTAGE_TELEMETRY,
-                                                  self.vector_into('e_a'), deep_rel)
-        node.create_subscription(JointState, topics.WHEELS_STATE, self.on_wheels, deep_be)
+                                                  self.vector_into('e_a'), deep_rel, raw=True)
+        node.create_subscription(JointState, topics.WHEELS_STATE, self.on_wheels, deep_be,
+                                 raw=True)
         if record:      # only the plots need these
             node.create_subscription(Vector3Stamped, topics.SLIDING, self.vector_into('s'),
-                                     deep_rel)
+                                     deep_rel, raw=True)
             node.create_subscription(Float64MultiArray, topics.INERTIA_ESTIMATE, self.on_J,
-                                     deep_rel)
+                                     deep_rel, raw=True)
             node.create_subscription(Vector3Stamped, topics.DISTURBANCE_ESTIMATE, self.on_tau,
-                                     deep_rel)
+                                     deep_rel, raw=True)
+
+    def open_gate(self):
+        """Subscribe to the ground truth. The plant waits for this subscriber before it
+        publishes t0 (``lockstep.wait_for_subscribers``), so opening it once the controller's
+        topics are matched means no reader of this monitor misses the first period."""
+        from attitude_control.nodes import topics
+        if self._sub_truth is None:
+            self._sub_truth = self._node.create_subscription(
+                self._odometry, topics.GROUND_TRUTH, self.on_truth, self._deep_rel, raw=True)
 
     def controller_matched(self):
         """The controller's reference and voltage publishers are matched to this monitor."""
@@ -85,6 +98,7 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     ``bag_storage`` 'mcap' or 'sqlite3'), with what a replay and an evaluation need in its
     custom data (:func:`bag_custom_data`).
     """
+    use_quick_discovery()       # before rclpy.init and the node processes (dds_discovery.py)
     import rclpy
     from attitude_control.nodes import topics
     from attitude_control.nodes.executor import LeanExecutor
@@ -94,7 +108,8 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     cparams = controller_params(scenario)
     cparams.update(controller_overrides or {})
     pparams = plant_params(scenario, noise=noise, seed=seed)
-    # the monitor (and a recorder) must not miss t0: the plant waits for their subscriptions
+    # the monitor (and a recorder) must not miss t0: the plant waits for the monitor's
+    # ground-truth reader, which the monitor opens last (Monitor.open_gate)
     pparams['lockstep.wait_for_subscribers'] = topics.GROUND_TRUTH
     if estimator:
         pparams['sensors.publish_imu_data'] = False
@@ -113,10 +128,6 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     executor.add_node(node)
     monitor = Monitor(node, scenario, record=record)
     recorder = None
-    if bag_path is not None:
-        from .nodes.bag_recorder import BagRecorder
-        recorder = BagRecorder(node, bag_path, topics=bag_topics, storage=bag_storage,
-                               custom_data=bag_custom_data(scenario, cparams, noise, seed))
     procs = []
     duration = scenario.simulation.duration_s
     t_wall0 = time.perf_counter()
@@ -129,8 +140,13 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
         procs.append(NodeProcess('attitude_control', 'controller', [cfile],
                                  params={'use_sim_time': 'true'},
                                  log_path=os.path.join(workdir, 'controller.log')))
-        # the controller first: the monitor's readers of its topics must be matched before the
-        # plant publishes t0 (the plant itself waits for the monitor's ground-truth reader)
+        plant_args = ('sim_plant', 'plant', [pfile])
+        plant_log = os.path.join(workdir, 'plant.log')
+        if not estimator:
+            # Started with the controller: both import and discover at once (about 1 s saved).
+            # It cannot publish t0 before the monitor's gate below is open.
+            procs.append(NodeProcess(*plant_args, log_path=plant_log))
+        # the monitor's readers of the controller's topics must be matched before t0
         deadline = time.monotonic() + stall_timeout_s
         while not monitor.controller_matched():
             executor.spin_once(timeout_sec=0.05)
@@ -140,8 +156,14 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
                                      f'{p.log_tail()}')
             if time.monotonic() > deadline:
                 raise GraphError(f'the controller did not appear on the graph (logs in {workdir})')
-        procs.append(NodeProcess('sim_plant', 'plant', [pfile],
-                                 log_path=os.path.join(workdir, 'plant.log')))
+        if bag_path is not None:       # its readers join the monitor's, before the gate opens
+            from .nodes.bag_recorder import BagRecorder
+            recorder = BagRecorder(node, bag_path, topics=bag_topics, storage=bag_storage,
+                                   custom_data=bag_custom_data(scenario, cparams, noise, seed))
+        monitor.open_gate()
+        if estimator:
+            # the estimator and the controller had the monitor's wait to match each other
+            procs.append(NodeProcess(*plant_args, log_path=plant_log))
         last_progress, last_t, last_change = 0.0, (-1.0, -1), time.monotonic()
         while monitor.next_k <= scenario.simulation.n_steps:
             if batched:

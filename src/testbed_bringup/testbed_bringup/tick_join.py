@@ -1,7 +1,9 @@
 """Join a run's per-period messages by stamp and feed the tracking metrics (:mod:`.metrics`),
 free of ROS: the graph runner's monitor node (:mod:`.graph_run`) feeds it live messages, the bag
-evaluator (:mod:`.bags.evaluate`) a bag's decoded ones; both give the metrics the in-process
-runner gives.
+evaluator (:mod:`.bags.evaluate`) a bag's; both give the metrics the in-process runner gives.
+Both hand over serialized CDR: decoding whole messages into rclpy objects cost the monitor
+about 0.15 ms per control period (Odometry 63 us, MultiDOFJointTrajectory 57 us), which the
+lockstep loop shares two cores with; ``cdr_fields`` reads the needed fields in a few us.
 
 Each period k (stamp k * period) needs the attitude (``attitude/ground_truth``, or ``imu/data``
 for runs without a ground truth), the reference and the voltage (``controller/voltage``);
@@ -12,17 +14,12 @@ import time
 
 import numpy as np
 
-from attitude_control import quaternion as Q
+from attitude_control import cdr_fields, quaternion as Q
 from attitude_control.error_kinematics import euler_errors_321
 from .bags.contract import WHEEL_NAMES
 from .metrics import MetricsAccumulator
 from .recorder import DecimatingRecorder
 from .runner import CHANNELS
-
-
-def stamp_s(stamp):
-    """Seconds of a builtin_interfaces/Time (an rclpy or a rosbags message)."""
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 _REQUIRED = ('q', 'q_d', 'e_a')    # wheels/state is best effort: a lost one leaves Omega NaN
@@ -63,60 +60,70 @@ class TickJoiner:
         self.tau_hat = np.full(3, np.nan)
 
     def _tick(self, stamp, field):
-        k = int(round(stamp_s(stamp) / self.period))
+        k = int(round(stamp / self.period))
         self.seen[field] = max(self.seen.get(field, -1), k)
         if k < self.next_k:
             return None
         return self.pending.setdefault(k, _Tick())
 
-    def on_truth(self, msg):
+    # Each handler takes a message as serialized CDR (a raw subscription, a bag read with
+    # decode=False) and reads the few fields it needs with attitude_control.cdr_fields.
+
+    def on_truth(self, raw):
+        """attitude/ground_truth (nav_msgs/Odometry)."""
         self.wall_last = time.perf_counter()
         if self.wall_first is None:
             self.wall_first = self.wall_last
-        self._attitude(msg.header.stamp, msg.pose.pose.orientation, msg.twist.twist.angular)
+        stamp, _, _, xyzw, omega = cdr_fields.odometry_fields(raw)
+        self._attitude(stamp, xyzw, omega)
 
-    def on_imu(self, msg):
+    def on_imu(self, raw):
         """imu/data as the attitude, for runs without a ground truth (the hardware)."""
-        self._attitude(msg.header.stamp, msg.orientation, msg.angular_velocity)
+        stamp, _, xyzw, omega = cdr_fields.imu_fields(raw)
+        self._attitude(stamp, xyzw, omega)
 
-    def _attitude(self, stamp, o, w):
+    def _attitude(self, stamp, xyzw, omega):
         tick = self._tick(stamp, 'q')
         if tick is not None:
-            tick.q = Q.from_xyzw(o.x, o.y, o.z, o.w)
-            tick.omega = np.array([w.x, w.y, w.z])
-            self.t_latest = max(self.t_latest, stamp_s(stamp))
+            tick.q = Q.from_xyzw(*xyzw)
+            tick.omega = np.array(omega)
+            self.t_latest = max(self.t_latest, stamp)
             self._flush()
 
-    def on_ref(self, msg):
-        tick = self._tick(msg.header.stamp, 'q_d')
+    def on_ref(self, raw):
+        """attitude/reference (trajectory_msgs/MultiDOFJointTrajectory)."""
+        stamp, xyzw, _, _ = cdr_fields.reference_fields(raw)
+        tick = self._tick(stamp, 'q_d')
         if tick is not None:
-            r = msg.points[0].transforms[0].rotation
-            tick.q_d = Q.from_xyzw(r.x, r.y, r.z, r.w)
+            tick.q_d = Q.from_xyzw(*xyzw)
             self._flush()
 
     def vector_into(self, field):
-        """Callback storing a Vector3Stamped's vector as ``field`` of its period's tick."""
-        def on_vector(msg):
-            tick = self._tick(msg.header.stamp, field)
+        """Handler storing a Vector3Stamped's vector as ``field`` of its period's tick."""
+        def on_vector(raw):
+            stamp, _, v = cdr_fields.vector3_stamped_fields(raw)
+            tick = self._tick(stamp, field)
             if tick is not None:
-                v = msg.vector
-                setattr(tick, field, np.array([v.x, v.y, v.z]))
+                setattr(tick, field, np.array(v))
                 self._flush()
         return on_vector
 
-    def on_wheels(self, msg):
-        tick = self._tick(msg.header.stamp, 'Omega')
+    def on_wheels(self, raw):
+        """wheels/state (sensor_msgs/JointState), velocities in WHEEL_NAMES order."""
+        stamp, names, velocity = cdr_fields.joint_state_fields(raw)
+        tick = self._tick(stamp, 'Omega')
         if tick is not None:
-            index = {n: i for i, n in enumerate(msg.name)}
-            tick.Omega = np.array([msg.velocity[index[n]] for n in WHEEL_NAMES])
+            index = {n: i for i, n in enumerate(names)}
+            tick.Omega = np.array([velocity[index[n]] for n in WHEEL_NAMES])
             self._flush()
 
-    def on_J(self, msg):
-        self.J_hat = np.array(msg.data)
+    def on_J(self, raw):
+        """controller/inertia_estimate (std_msgs/Float64MultiArray)."""
+        self.J_hat = np.array(cdr_fields.float64_array_data(raw))
 
-    def on_tau(self, msg):
-        v = msg.vector
-        self.tau_hat = np.array([v.x, v.y, v.z])
+    def on_tau(self, raw):
+        """controller/disturbance_estimate (geometry_msgs/Vector3Stamped)."""
+        self.tau_hat = np.array(cdr_fields.vector3_stamped_fields(raw)[2])
 
     def waiting_for(self):
         """What the next period to join still lacks (for a stall message)."""

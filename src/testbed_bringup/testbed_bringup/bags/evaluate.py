@@ -9,9 +9,11 @@ custom data (graph runs here record them) or are given.
 """
 import time
 
+from attitude_control.cdr_fields import CdrError
+
 from ..runner import RunResult
 from ..tick_join import TickJoiner
-from .contract import resolve
+from .contract import resolve, TOPICS
 from .reader import BagError
 
 DEFAULT_TRANSIENT_S = 20.0
@@ -79,9 +81,17 @@ def evaluate(bag, period_s=None, transient_s=None, e_max_V=None, attitude='auto'
                 handlers[topic] = handler
         if resolve('controller/sliding_surface', namespace) not in bag.topics:
             join.required = tuple(f for f in join.required if f != 's')
-    for topic, _, msg in bag.messages([t for t in handlers if t in bag.topics],
-                                      partial_ok=partial_ok):
-        handlers[topic](msg)
+    expected = {resolve(name, namespace): spec[0] for name, spec in TOPICS.items()}
+    for topic in handlers:
+        if topic in bag.topics and bag.topics[topic].msgtype != expected[topic]:
+            raise BagError(bag.path, f'{topic} is {bag.topics[topic].msgtype}, not '
+                                     f'{expected[topic]}')
+    for topic, t_ns, raw in bag.messages([t for t in handlers if t in bag.topics],
+                                         decode=False, partial_ok=partial_ok):
+        try:
+            handlers[topic](raw)          # the joiner reads the CDR, as the live monitor does
+        except CdrError as exc:
+            raise BagError(bag.path, f'{topic} message at {t_ns} ns: {exc}') from exc
     name = name or bag.custom_data.get('testbed.scenario') or bag.path.name
     result = RunResult(name, join.metrics.result(), join.rec.arrays() if join.rec else {},
                        time.perf_counter() - t0, join.metrics.n)
