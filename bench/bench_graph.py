@@ -179,11 +179,13 @@ def stop(p):
         p.kill()
 
 
-def rate(b, params, name, kind, seconds=10.0):
-    """The controller at 400 Hz on its steady clock; jitter of the command arrivals, CPU."""
+def rate(b, params, name, kind, lead_s=None, seconds=10.0):
+    """The controller at 400 Hz on its steady clock; jitter of the command arrivals, CPU.
+    ``lead_s``: its ``timer_lead_s`` (None: the parameter file's)."""
+    lead = ['-p', f'timer_lead_s:={lead_s!r}'] if lead_s is not None else []
     ctl = node_proc('attitude_control.nodes.controller_node', '--params-file', params,
                     '-p', 'control_rate_hz:=400.0', '-p', 'auto_arm:=true',
-                    '-p', 'trajectory.type:=hold', '-p', 'telemetry_decimation:=4',
+                    '-p', 'trajectory.type:=hold', '-p', 'telemetry_decimation:=4', *lead,
                     executor=kind)
     b.wait_matched()
     b.arrivals.clear()
@@ -236,13 +238,17 @@ def main():
     import argparse
     ap = argparse.ArgumentParser(description='issue 3 benchmarks')
     ap.add_argument('--sections', default='1,2,3', help='which sections to run (default all)')
-    sections = set(ap.parse_args().sections.split(','))
+    ap.add_argument('--leads', default='0,0.0003,0.0006',
+                    help='section 2: timer leads to compare, s (default 0,0.0003,0.0006)')
+    args = ap.parse_args()
+    sections = set(args.sections.split(','))
+    leads = [float(x) for x in args.leads.split(',')]
     params = os.path.join(REPO, 'config', 'controller.yaml')
     b = Bench()
     if '1' in sections:
         section_latency(b, params)
     if '2' in sections:
-        section_rate(b, params)
+        section_rate(b, params, leads)
     b.node.destroy_node()
     if '3' in sections:
         section_lockstep()
@@ -282,13 +288,16 @@ def section_latency(b, params):
               'target <= 0.3 ms at p99')
 
 
-def section_rate(b, params):
+def section_rate(b, params, leads):
     print('2. controller on its steady-clock timer at 400 Hz for 10 s (inputs at 400 Hz, '
-          'telemetry every 4th period = 100 Hz); target: jitter p99 < 10 % of the period')
+          'telemetry every 4th period = 100 Hz); target: jitter p99 < 10 % of the period. '
+          'LeanExecutor with the timer lead of fire_on_time (timer_lead_s; 0: a plain timer)')
+    runs = [(f'LeanExecutor, lead {1e3 * lead:.1f} ms', 'lean', lead) for lead in leads]
+    runs.append(('rclpy executor', 'standard', None))
     for _ in range(2):                                 # interleaved with the baseline
         timer_floor()
-        for name, kind in (('LeanExecutor', 'lean'), ('rclpy executor', 'standard')):
-            rate(b, params, name, kind)
+        for name, kind, lead in runs:
+            rate(b, params, name, kind, lead)
 
 
 def section_lockstep():

@@ -2,7 +2,8 @@
 
 A node spun by the LeanExecutor in a thread, talked to by a second node on rclpy's own
 executor in the test thread, in a private context: every message arrives once and in order,
-timers fire, its services (its own and the parameter services) answer, a node with a client
+timers fire (a precise one never before its deadline), its services (its own and the
+parameter services) answer, a node with a client
 falls back to the standard path and still completes its future, and a context shutdown ends
 the spin.
 """
@@ -11,6 +12,7 @@ import time
 
 import pytest
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -18,7 +20,7 @@ from rcl_interfaces.srv import GetParameters
 from std_msgs.msg import Int64
 from std_srvs.srv import Trigger
 
-from attitude_control.nodes.executor import LeanExecutor
+from attitude_control.nodes.executor import fire_on_time, LeanExecutor
 
 RELIABLE = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
@@ -125,6 +127,42 @@ def test_timer_fires(graph):
     spin_until(ex, lambda: False, timeout=1.0)
     rate = (under.ticks - n0) / (time.monotonic() - t0)
     assert 10.0 < rate <= 110.0, f'a 100 Hz timer fired at {rate:.1f} Hz'
+
+
+def test_precise_timer_never_fires_early_and_keeps_its_rate(graph):
+    """fire_on_time: the executor wakes before the deadline and busy-waits to it, so every
+    call comes at or after its deadline (the steady clock's reading, set by the call before),
+    at the timer's rate, while messages keep flowing; a cancelled timer stops."""
+    under, peer, ex, _ = graph
+    steady = Clock(clock_type=ClockType.STEADY_TIME)
+    calls = []                                   # (now ns, the deadline this call was due)
+
+    def on_tick():
+        now = steady.now().nanoseconds
+        due = calls[-1][2] if calls else None
+        calls.append((now, due, now + timer.time_until_next_call()))
+    timer = under.node.create_timer(0.005, on_tick, clock=steady)
+    fire_on_time(timer, 0.001)
+    echoes = []
+    peer.create_subscription(Int64, 'lean/out', lambda m: echoes.append(m.data), RELIABLE)
+    pub = peer.create_publisher(Int64, 'lean/in', RELIABLE)
+    assert spin_until(ex, lambda: pub.get_subscription_count() >= 1 and
+                      peer.count_publishers('lean/out') >= 1)
+    t0 = time.monotonic()
+    for k in range(100):
+        pub.publish(Int64(data=k))
+        spin_until(ex, lambda: False, timeout=0.01)
+    assert spin_until(ex, lambda: len(echoes) >= 100)
+    elapsed = time.monotonic() - t0
+    timer.cancel()
+    n = len(calls)
+    # (not in the wait set: without its own wake-ups it would only run when a message or
+    # the cold poll happened to wake the executor within 1 ms of a deadline, far below 100 Hz)
+    assert 100.0 <= n / elapsed <= 210.0, f'{n} calls in {elapsed:.2f} s at 200 Hz'
+    early = [(now, due) for now, due, _ in calls[1:] if now < due]
+    assert not early, f'{len(early)} calls before their deadline: {early[:3]}'
+    spin_until(ex, lambda: False, timeout=0.2)
+    assert len(calls) == n, 'a cancelled precise timer fired'
 
 
 def test_own_and_parameter_services_answer(graph):

@@ -23,6 +23,9 @@ PARAMETERS = {
     'imu_frame_ids': (['imu_link', 'base_link'], 'accepted frame_id values of imu/data', None),
     'telemetry_decimation': (1, 'publish the reference and the telemetry every N-th period '
                              '(wheels/voltage_cmd goes out every period)', None),
+    'timer_lead_s': (0.0003, 'steady clock: the control timer wakes this early and busy-waits '
+                     'to its deadline (command period jitter below the OS wake-up latency); '
+                     'costs lead / period of one core; 0: off, s', (0.0, 0.01)),
     'controller.type': ('adaptive_sliding', 'law: smc, smc_disturbance, adaptive_sliding, pd',
                         None),
     'controller.lambda_per_s': (1.0, 'sliding-surface slope lambda (q_A = [-lambda,0,0,0]), 1/s',

@@ -41,6 +41,7 @@ from attitude_control.runtime import finite_or_zero
 from attitude_control.validation import ConfigError
 from . import conversions as conv
 from . import topics
+from .executor import fire_on_time
 from .runner import run_node
 
 
@@ -98,7 +99,8 @@ class ControllerNode(Node):
             self.create_timer(max(self.period, 0.5 * values['input_timeout_s']),
                               self.on_sim_timer)
         else:
-            self.create_timer(self.period, self.on_steady_timer, clock=self.steady)
+            timer = self.create_timer(self.period, self.on_steady_timer, clock=self.steady)
+            fire_on_time(timer, min(values['timer_lead_s'], 0.5 * self.period))
         self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
         self._last_state = None
         self.status_decimation = max(1, int(round(values['control_rate_hz'] / 10.0)))  # 10 Hz

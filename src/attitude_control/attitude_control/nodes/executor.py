@@ -15,9 +15,15 @@ would avoid it, but it hangs in the PyPI build of rclpy 7.1.6 even in a minimal 
 * hot -- subscriptions, timers, guard conditions: waited on in every ``spin_once`` with one
   reused wait set, and run directly (each subscription drained of every queued message);
 * cold -- services and waitables (the QoS-event handlers): polled with a zero-timeout wait
-  every ``cold_period_s`` (20 ms by default; the hot wait never blocks past the next poll;
-  a poll due less than ``cold_guard_s``, 1 ms, before a timer waits until that timer ran), so
-  a parameter or arm request is answered within that time instead of within a microsecond.
+  (~70 us for the controller node) once ``cold_period_s`` (20 ms by default) has passed: right
+  after the next hot callbacks, when the node has the most slack before its next input or
+  timer, or one more cold period later if nothing happens; never less than ``cold_guard_s``
+  (1 ms) before a timer. A parameter or arm request is answered within 20-40 ms instead of
+  within a microsecond.
+
+A steady-clock timer marked with :func:`fire_on_time` is not waited on: the executor wakes a
+lead time before its deadline and busy-waits the rest, so the OS's wake-up latency does not
+reach the callback (the controller's control timer, parameter ``timer_lead_s``).
 
 Callbacks must be plain functions (every callback of this suite is). Whatever it does not
 handle -- pending tasks or futures (``spin_until_future_complete``, ``create_task``) and nodes
@@ -26,8 +32,8 @@ replacement. It uses the rclpy 7.1 (Jazzy) internals the standard executor is bu
 (``_rclpy.WaitSet`` and the entity handles); test/graph/test_executor.py runs it on a real
 graph.
 """
-from contextlib import ExitStack
 import time
+import weakref
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -49,6 +55,8 @@ class LeanExecutor(SingleThreadedExecutor):
         self._next_cold = 0.0
         self._wait_sets = {}            # entity counts -> a reusable _rclpy.WaitSet
         self._hot_key = self._hot = None
+        self._cold_key = self._cold = None
+        self._busy = False              # the last hot spin ran callbacks
 
     def spin_once(self, timeout_sec=None):
         """Wait up to ``timeout_sec`` (None: forever) and run every callback that is ready.
@@ -61,17 +69,21 @@ class LeanExecutor(SingleThreadedExecutor):
         if self._is_shutdown:
             return None
         now = time.monotonic()
-        if now >= self._next_cold:
+        # The cold tier is due every cold_period_s; it is polled right after hot callbacks ran
+        # (the node then has the most slack before its next input or timer) or, if nothing
+        # happens, once it is a whole cold period overdue.
+        overdue = now >= self._next_cold + self.cold_period_s
+        if now >= self._next_cold and (self._busy or overdue):
             soon = self._timer_due_within(nodes, self.cold_guard_s)
             if soon is None:
                 self._next_cold = now + self.cold_period_s
                 self._spin_cold(nodes)
-            else:           # a timer is due: run it first, poll the cold tier right after
-                self._next_cold = now + soon + 1e-4
-        limit = max(0.0, self._next_cold - time.monotonic())
+            elif overdue:   # a timer is due: run it first, poll the cold tier right after
+                self._next_cold = now + soon + 1e-4 - self.cold_period_s
+        limit = max(0.0, self._next_cold + self.cold_period_s - time.monotonic())
         if timeout_sec is None or timeout_sec < 0 or timeout_sec > limit:
             timeout_sec = limit
-        self._spin_hot(nodes, timeout_sec)
+        self._busy = self._spin_hot(nodes, timeout_sec)
         return None
 
     @staticmethod
@@ -107,7 +119,11 @@ class LeanExecutor(SingleThreadedExecutor):
         return True
 
     def _spin_hot(self, nodes, timeout_sec):
-        subs, timers, guards = self._hot_entities(nodes)
+        subs, timers, guards, precise = self._hot_entities(nodes)
+        if precise:                      # wake ``lead_s`` before the first precise timer
+            wake = _first_wake(precise)
+            if wake is not None:
+                timeout_sec = min(timeout_sec, max(0.0, wake))
         own = (self._guard, self._sigint_gc)
         held = []                 # each handle is held for the wait (as rclpy's executor does)
         try:
@@ -126,7 +142,7 @@ class LeanExecutor(SingleThreadedExecutor):
             for g in own:
                 ws.add_guard_condition(g.handle)
             if not self._wait(ws, timeout_sec):
-                return
+                return False
             subs_ready = ws.get_ready_entities('subscription')
             timers_ready = ws.get_ready_entities('timer') if timers else ()
             guards_ready = ws.get_ready_entities('guard_condition') if guards else ()
@@ -144,64 +160,82 @@ class LeanExecutor(SingleThreadedExecutor):
         for g in guards:
             if g.handle.pointer in guards_ready and g.callback is not None:
                 g.callback()
+        fired = False
+        for tmr, lead_s in precise:
+            fired = _fire_on_time(tmr, lead_s) or fired
+        return bool(timers_ready or subs_ready or guards_ready or fired)
 
     def _hot_entities(self, nodes):
-        """(subscriptions, timers, guard conditions) of ``nodes``, rebuilt only when a node's
-        entity lists changed (the common case is the same lists on every spin)."""
+        """(subscriptions, timers, guard conditions, precise (timer, lead_s) pairs) of
+        ``nodes``, rebuilt only when a node's entity lists changed (the common case is the same
+        lists on every spin). Precise timers (:func:`fire_on_time`) are not in the wait set:
+        this executor wakes for them itself."""
         key = tuple((tuple(n._subscriptions), tuple(n._timers), tuple(n._guards))
                     for n in nodes)
         if key != self._hot_key:
             self._hot_key = key
-            self._hot = (tuple(s for k in key for s in k[0]), tuple(t for k in key for t in k[1]),
-                         tuple(g for k in key for g in k[2]))
+            all_timers = [t for k in key for t in k[1]]
+            precise = tuple((t, _PRECISE[t]) for t in all_timers if t in _PRECISE)
+            self._hot = (tuple(s for k in key for s in k[0]),
+                         tuple(t for t in all_timers if t not in _PRECISE),
+                         tuple(g for k in key for g in k[2]), precise)
         return self._hot
 
     def _spin_cold(self, nodes):
-        services, waitables = [], []
-        for node in nodes:
-            services += node._services
-            waitables += node.waitables
+        services, waitables, count = self._cold_entities(nodes)
         if not services and not waitables:
             return
-        with ExitStack() as stack:
-            stack.enter_context(self._context.handle)
-            services = _entered(stack, services)
+        held = []
+        try:
+            self._context.handle.__enter__()
+            held.append(self._context.handle)
+            services = _held(services, held)
             live = []
-            count = NumberOfEntities(0, 0, 0, 0, len(services))
-            for w in waitables:
+            for w in waitables:          # a waitable is its own context manager
                 try:
-                    stack.enter_context(w)
+                    w.__enter__()
                 except InvalidHandle:
                     continue
+                held.append(w)
                 live.append(w)
-                count += w.get_num_entities()
+            if len(live) < len(waitables):   # one went away: count what is left
+                count = _count(live, len(services))
             ws = self._wait_set(count.num_subscriptions, count.num_guard_conditions,
                                 count.num_timers, count.num_services, count.num_events)
-            for s in services:
-                ws.add_service(s.handle)
+            for srv in services:
+                ws.add_service(srv.handle)
             for w in live:
                 w.add_to_wait_set(ws)
             if not self._wait(ws, 0.0):
                 return
             services_ready = ws.get_ready_entities('service')
             ready_waitables = [w for w in live if w.is_ready(ws)]
-        for s in services:
-            if s.handle.pointer in services_ready:
-                _serve(s)
+        finally:
+            for h in reversed(held):
+                h.__exit__(None, None, None)
+        for srv in services:
+            if srv.handle.pointer in services_ready:
+                _serve(srv)
         for w in ready_waitables:
             _run_waitable(w)
 
+    def _cold_entities(self, nodes):
+        """(services, waitables, their NumberOfEntities), rebuilt only when a node's lists
+        changed (counting the waitables in Python was half of a cold poll's ~90 us)."""
+        key = tuple((tuple(n._services), tuple(n.waitables)) for n in nodes)
+        if key != self._cold_key:
+            self._cold_key = key
+            services = tuple(srv for k in key for srv in k[0])
+            waitables = tuple(w for k in key for w in k[1])
+            self._cold = (services, waitables, _count(waitables, len(services)))
+        return self._cold
 
-def _entered(stack, entities):
-    """The entities whose handle is still valid, each held open for the wait."""
-    live = []
-    for e in entities:
-        try:
-            stack.enter_context(e.handle)
-        except InvalidHandle:
-            continue
-        live.append(e)
-    return live
+
+def _count(waitables, n_services):
+    count = NumberOfEntities(0, 0, 0, 0, n_services)
+    for w in waitables:
+        count += w.get_num_entities()
+    return count
 
 
 def _held(entities, held):
@@ -217,6 +251,52 @@ def _held(entities, held):
         held.append(h)
         live.append(e)
     return live
+
+
+_PRECISE = weakref.WeakKeyDictionary()       # timer -> lead, s (fire_on_time)
+
+
+def fire_on_time(timer, lead_s):
+    """Ask :class:`LeanExecutor` to run ``timer`` (a steady-clock timer) at its deadline: it
+    wakes ``lead_s`` early and busy-waits the rest, so the OS's wake-up latency (p99 0.14-0.43
+    ms on this machine, bench/bench_graph.py section 2) does not reach the callback. Costs
+    ``lead_s`` / period of one core; messages arriving in that window wait until the timer
+    ran. Other executors run it as a normal timer."""
+    if lead_s > 0.0:
+        _PRECISE[timer] = float(lead_s)
+    else:
+        _PRECISE.pop(timer, None)
+
+
+def _first_wake(precise):
+    """Seconds from now until the earliest precise timer's wake-up (deadline - lead), or
+    None."""
+    first = None
+    for tmr, lead_s in precise:
+        try:
+            ns = tmr.time_until_next_call()
+        except InvalidHandle:
+            continue
+        if ns is not None:
+            wake = ns * 1e-9 - lead_s
+            first = wake if first is None else min(first, wake)
+    return first
+
+
+def _fire_on_time(tmr, lead_s):
+    """Busy-wait for ``tmr`` if it is due within ``lead_s``, then run it (True if it ran)."""
+    try:
+        ns = tmr.time_until_next_call()
+        if ns is None or ns > lead_s * 1e9:
+            return False
+        while ns > 0:
+            ns = tmr.time_until_next_call()
+            if ns is None:           # cancelled meanwhile
+                return False
+    except InvalidHandle:
+        return False
+    _run_timer(tmr)
+    return True
 
 
 def _run_timer(tmr):
