@@ -254,8 +254,11 @@ def main():
     print(f'  new = this checkout, imported from {runs["new"][0]["src"]}')
     labels = {'plant_step': 'plant: command -> snapshot (step + GY-80 + encoders)',
               'plant_msgs': 'plant: build wheels/state, imu/data, truth, clock',  # noqa: E501
-              'ctl_checks': 'controller: unpack + check inputs (not changed)',
+              'ctl_checks': 'controller: unpack + check inputs',
               'ctl_runtime': 'controller: on_attitude/on_wheels/step'}
+    print('  (message building: rclpy objects old, serialized CDR new; unpacking: attributes of a '
+          'taken object old, the fields read from the CDR new; taking an object, 26-33 us of '
+          'imu/data + wheels/state in rclpy, is not in these figures: bench/bench_cdr.py)')
     for mode, title in (('ideal', 'sensors ideal (bench_graph section 3)'),
                         ('noise', 'GY-80 noise + encoder quantisation (main job)')):
         print(f'  {title}')
