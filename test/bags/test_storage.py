@@ -38,9 +38,9 @@ def cmd(k):
         data=np.array([k * 0.01, -k * 0.02, 1.5]))
 
 
-def write_bag(path, storage='mcap', compress=True, n=N):
+def write_bag(path, storage='mcap', compress=True, n=N, lean=True):
     with BagWriter(path, storage=storage, compress=compress,
-                   custom_data={'testbed.scenario': 'unit'}) as w:
+                   custom_data={'testbed.scenario': 'unit'}, lean=lean) as w:
         w.add_topic('/imu/data', 'sensor_msgs/msg/Imu', [SENSOR])
         w.add_topic('/wheels/voltage_cmd', 'std_msgs/msg/Float64MultiArray', [RELIABLE])
         w.add_topic('/estop', 'std_msgs/msg/Bool', [LATCHED])
@@ -56,6 +56,20 @@ def bags(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('bags')
     return {'mcap': write_bag(tmp / 'm'), 'sqlite3': write_bag(tmp / 's', 'sqlite3'),
             'plain': write_bag(tmp / 'p', compress=False), 'tmp': tmp}
+
+
+@pytest.mark.parametrize('storage,compress', [('mcap', True), ('mcap', False),
+                                              ('sqlite3', False)])
+def test_lean_writer_writes_stock_rosbags_bytes(tmp_path, storage, compress):
+    """BagWriter's trimmed rosbags writer gives the files stock rosbags writes, byte for byte
+    (several chunks, a message logged out of time order)."""
+    files = {}
+    for lean in (True, False):
+        path = write_bag(tmp_path / str(lean) / 'bag', storage, compress, lean=lean)
+        files[lean] = {f.name: f.read_bytes() for f in sorted(path.iterdir())}
+    assert files[True].keys() == files[False].keys()
+    for name, data in files[True].items():
+        assert data == files[False][name], name
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
