@@ -6,6 +6,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import SetBool
@@ -31,6 +32,7 @@ class Feeder:
         self.estop_pub = probe.node.create_publisher(Bool, topics.ESTOP, topics.ESTOP_QOS)
         self.imu_on = True
         self.imu_nan = False
+        self.imu_truncated = False     # serialized bytes cut short: not a decodable Imu
         self.wheels_short = False
         self.last_imu_time = None
         self.q = Q.from_euler_321(0.05, -0.03, 0.02)     # 3-4 deg off the held identity
@@ -46,7 +48,7 @@ class Feeder:
             if self.imu_nan:
                 x = float('nan')
             m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w = x, y, z, w
-            self.imu_pub.publish(m)
+            self.imu_pub.publish(serialize_message(m)[:60] if self.imu_truncated else m)
             self.last_imu_time = time.monotonic()
         j = JointState()
         j.header.stamp = now
@@ -144,12 +146,14 @@ def test_disarmed_gives_zero(graph):
     assert t0 and last_all_zero(probe)
 
 
-@pytest.mark.parametrize('fault', ['nan', 'wrong_length'])
+@pytest.mark.parametrize('fault', ['nan', 'wrong_length', 'undecodable'])
 def test_bad_input_gives_zero_and_an_error_until_good_data_and_rearm(graph, fault):
     probe, feeder, _ = graph
     t0 = time.monotonic()
     if fault == 'nan':
         feeder.imu_nan = True
+    elif fault == 'undecodable':       # rclpy publishes bytes as they are: 60 of an Imu's 324
+        feeder.imu_truncated = True
     else:
         feeder.wheels_short = True
     wait_until(lambda: zero_after(probe, t0), 5.0, what='0 V')
@@ -157,7 +161,7 @@ def test_bad_input_gives_zero_and_an_error_until_good_data_and_rearm(graph, faul
                what='a diagnostics error')
     time.sleep(0.2)
     assert not arm(probe).success                   # the bad data is still arriving
-    feeder.imu_nan = feeder.wheels_short = False
+    feeder.imu_nan = feeder.wheels_short = feeder.imu_truncated = False
     time.sleep(0.3)
     assert last_all_zero(probe)                     # good data alone: still 0 V
     wait_until(lambda: arm(probe).success, 5.0, what='re-arm')

@@ -326,6 +326,17 @@ def test_realtime_holds_commands_zero_after_timeout_and_estop(peer):
         peer.estop(False)
         time.sleep(0.3)
         assert speed_change(0.3) > 3.0
+        # bytes that are not a Float64MultiArray: rejected and counted, 0 V, node alive
+        sending.clear()
+        for _ in range(20):
+            peer.pub_cmd.publish(b'\x00\x01\x00\x00\x05\x00')
+            time.sleep(0.02)
+        assert speed_change(0.5) < -0.5
+        assert wait_for(lambda: int(peer.diag_values().get('rejected_not_numbers', 0)) >= 20,
+                        5.0), peer.diag_values()
+        sending.set()
+        time.sleep(0.3)
+        assert speed_change(0.3) > 3.0
         d = peer.diag_values()
         assert d['mode'] == 'realtime' and float(d['achieved_rate_hz']) > 20.0, d
         assert int(d['timeout_periods']) > 10
