@@ -4,12 +4,14 @@
    the controller node (simulated-time mode: it computes as soon as imu/data and wheels/state of
    a new instant are in) and, side by side in the same run, through a minimal echo node that
    republishes a Float64MultiArray as soon as imu/data arrives. Target: the controller adds at
-   most 0.3 ms at p99 over the echo.
+   most 0.3 ms at p99 over the echo. Both with normal scheduling (realtime_priority 0).
 2. Rate: the controller on its steady-clock timer at 400 Hz; command period jitter p50 / p99
    from the DDS source stamps (when the controller published) and from the arrival times at the
    bench, and the controller process's CPU use. Baseline in the same run: a bare Python loop
-   sleeping to 400 Hz deadlines, i.e. the timer jitter this machine gives any process. Target:
-   jitter p99 < 10 % of 2.5 ms.
+   sleeping to 400 Hz deadlines, i.e. the timer jitter this machine gives any process. Runs:
+   plain timer (timer_lead_s 0), woken 0.3 ms early (fire_on_time), and that with the control
+   thread under SCHED_FIFO 50 (config/controller.yaml's realtime_priority; normal scheduling
+   where the OS refuses it). Target: jitter p99 < 10 % of 2.5 ms.
 3. Lockstep: the Fig. 6 scenario, 100 s at 100 Hz, plant and controller over DDS; beside it the
    same scenario in process. Target: 10x real time.
 Sections 1-3 each run the nodes with the suite's LeanExecutor (attitude_control/nodes/
@@ -179,13 +181,13 @@ def stop(p):
         p.kill()
 
 
-def rate(b, params, name, kind, lead_s=None, seconds=10.0):
+def rate(b, params, name, kind, extra=(), seconds=10.0):
     """The controller at 400 Hz on its steady clock; jitter of the command arrivals, CPU.
-    ``lead_s``: its ``timer_lead_s`` (None: the parameter file's)."""
-    lead = ['-p', f'timer_lead_s:={lead_s!r}'] if lead_s is not None else []
+    ``extra``: more parameters, 'name:=value'."""
+    more = [x for p in extra for x in ('-p', p)]
     ctl = node_proc('attitude_control.nodes.controller_node', '--params-file', params,
                     '-p', 'control_rate_hz:=400.0', '-p', 'auto_arm:=true',
-                    '-p', 'trajectory.type:=hold', '-p', 'telemetry_decimation:=4', *lead,
+                    '-p', 'trajectory.type:=hold', '-p', 'telemetry_decimation:=4', *more,
                     executor=kind)
     b.wait_matched()
     b.arrivals.clear()
@@ -238,8 +240,10 @@ def main():
     import argparse
     ap = argparse.ArgumentParser(description='issue 3 benchmarks')
     ap.add_argument('--sections', default='1,2,3', help='which sections to run (default all)')
-    ap.add_argument('--leads', default='0,0.0003,0.0006',
-                    help='section 2: timer leads to compare, s (default 0,0.0003,0.0006)')
+    ap.add_argument('--leads', default='0,0.0003',
+                    help='section 2: timer leads to compare, s (default 0,0.0003)')
+    ap.add_argument('--priority', type=int, default=50,
+                    help='section 2: also run with this realtime_priority (0: not)')
     args = ap.parse_args()
     sections = set(args.sections.split(','))
     leads = [float(x) for x in args.leads.split(',')]
@@ -248,7 +252,7 @@ def main():
     if '1' in sections:
         section_latency(b, params)
     if '2' in sections:
-        section_rate(b, params, leads)
+        section_rate(b, params, leads, args.priority)
     b.node.destroy_node()
     if '3' in sections:
         section_lockstep()
@@ -270,7 +274,8 @@ def section_latency(b, params):
         for name, kind in (('controller', 'lean'), ('controller (rclpy executor)', 'standard')):
             ctl = node_proc('attitude_control.nodes.controller_node', '--params-file', params,
                             '-p', 'use_sim_time:=true', '-p', 'auto_arm:=true',
-                            '-p', 'trajectory.type:=hold', executor=kind)
+                            '-p', 'trajectory.type:=hold', '-p', 'realtime_priority:=0',
+                            executor=kind)       # (normal scheduling, as the echo node)
             b.wait_matched()
             b.arrivals.clear()
             res[name] += b.latency(500, with_wheels=True)
@@ -288,16 +293,21 @@ def section_latency(b, params):
               'target <= 0.3 ms at p99')
 
 
-def section_rate(b, params, leads):
+def section_rate(b, params, leads, priority):
     print('2. controller on its steady-clock timer at 400 Hz for 10 s (inputs at 400 Hz, '
           'telemetry every 4th period = 100 Hz); target: jitter p99 < 10 % of the period. '
-          'LeanExecutor with the timer lead of fire_on_time (timer_lead_s; 0: a plain timer)')
-    runs = [(f'LeanExecutor, lead {1e3 * lead:.1f} ms', 'lean', lead) for lead in leads]
-    runs.append(('rclpy executor', 'standard', None))
+          'LeanExecutor with the timer lead of fire_on_time (timer_lead_s; 0: a plain timer) '
+          'and with its control thread under SCHED_FIFO (realtime_priority)')
+    runs = [(f'LeanExecutor, lead {1e3 * lead:.1f} ms', 'lean',
+             [f'timer_lead_s:={lead!r}', 'realtime_priority:=0']) for lead in leads]
+    if priority:          # config/controller.yaml's setting (50)
+        runs.append((f'LeanExecutor, lead 0.3 ms, SCHED_FIFO {priority}', 'lean',
+                     ['timer_lead_s:=0.0003', f'realtime_priority:={priority}']))
+    runs.append(('rclpy executor', 'standard', ['realtime_priority:=0']))
     for _ in range(2):                                 # interleaved with the baseline
         timer_floor()
-        for name, kind, lead in runs:
-            rate(b, params, name, kind, lead)
+        for name, kind, extra in runs:
+            rate(b, params, name, kind, extra)
 
 
 def section_lockstep():

@@ -13,6 +13,9 @@ attitude_controller:
     auto_arm: false                      # the sim launch sets it true; hardware: call controller/arm
     quaternion_norm_tolerance: 0.001
     imu_frame_ids: [imu_link, base_link]
+    timer_lead_s: 0.0003                 # steady clock: wake 0.3 ms early, busy-wait to the deadline
+    realtime_priority: 50                # SCHED_FIFO for the control thread; without rtprio rights
+                                         # (limits.conf) a warning and normal scheduling
     controller:
       type: adaptive_sliding
       lambda_per_s: 1.0

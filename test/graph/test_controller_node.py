@@ -2,6 +2,7 @@
 fed by an in-test probe at 100 Hz on the steady clock: safety behaviour and bad parameters."""
 import math
 import os
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -13,6 +14,7 @@ from std_srvs.srv import SetBool
 
 from attitude_control import quaternion as Q
 from attitude_control.nodes import topics
+from attitude_control.nodes.runner import set_realtime_priority
 from ros_helpers import CONFIG, NodeProcess, Probe, wait_until
 
 CONTROLLER = 'attitude_control.nodes.controller_node'
@@ -168,6 +170,50 @@ def test_bad_input_gives_zero_and_an_error_until_good_data_and_rearm(graph, faul
     wait_until(lambda: nonzero_after(probe, time.monotonic() - 0.05), 5.0, what='resume')
 
 
+def _fifo_allowed(priority):
+    """Whether this machine lets a thread take SCHED_FIFO ``priority`` (tried in a thread of
+    its own, which then ends)."""
+    out = []
+    t = threading.Thread(target=lambda: out.append(set_realtime_priority(priority)[1] == ''))
+    t.start()
+    t.join()
+    return out[0]
+
+
+def _thread_policies(pid):
+    """{thread id: scheduling policy} of a process, from /proc (0 normal, 1 SCHED_FIFO)."""
+    out = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        with open(f'/proc/{pid}/task/{tid}/stat') as f:
+            fields = f.read().rsplit(')', 1)[1].split()
+        out[int(tid)] = int(fields[38])          # field 41 of stat(5): policy
+    return out
+
+
+def test_realtime_priority_puts_only_the_control_thread_under_fifo(graph):
+    """config/controller.yaml asks for SCHED_FIFO 50. Where the OS allows it, the node's main
+    thread (timer, step, command) runs under it, the DDS threads do not, and /diagnostics
+    says so; where it does not, the node runs with normal scheduling and says that."""
+    probe, _, ctl = graph
+    allowed = _fifo_allowed(50)
+    policies = _thread_policies(ctl.proc.pid)
+
+    def scheduling():
+        for _, msg in reversed(probe.messages(topics.DIAGNOSTICS)):
+            for st in msg.status:
+                for kv in st.values:
+                    if st.name == 'attitude_controller' and kv.key == 'scheduling':
+                        return kv.value
+        return None
+    wait_until(lambda: scheduling() is not None, 5.0, what='scheduling in /diagnostics')
+    others = [p for tid, p in policies.items() if tid != ctl.proc.pid]
+    assert others and all(p == 0 for p in others), policies
+    if allowed:
+        assert policies[ctl.proc.pid] == 1 and scheduling() == 'SCHED_FIFO 50'
+    else:
+        assert policies[ctl.proc.pid] == 0 and scheduling() == 'SCHED_OTHER'
+
+
 BAD_PARAMS = {
     'out_of_range_gain': ({'controller.phi_rad_s': '-0.5'}, 'controller.phi_rad_s'),
     'wrong_type': ({'controller.e_max_V': 'forty'}, 'controller.e_max_V'),
@@ -177,6 +223,7 @@ BAD_PARAMS = {
     'negative_gain_vector': ({'controller.K_N_m_s_per_rad': '[4.0,-4.0,4.0]'},
                              'controller.K_N_m_s_per_rad[1]'),
     'unknown_law': ({'controller.type': 'lqr'}, 'controller.type'),
+    'realtime_priority_out_of_range': ({'realtime_priority': '120'}, 'realtime_priority'),
 }
 
 

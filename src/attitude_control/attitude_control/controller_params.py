@@ -26,6 +26,9 @@ PARAMETERS = {
     'timer_lead_s': (0.0003, 'steady clock: the control timer wakes this early and busy-waits '
                      'to its deadline (command period jitter below the OS wake-up latency); '
                      'costs lead / period of one core; 0: off, s', (0.0, 0.01)),
+    'realtime_priority': (0, 'SCHED_FIFO priority (1-98) of the node thread that runs the '
+                          'control step; 0: normal scheduling. Needs CAP_SYS_NICE or an rtprio '
+                          'limit (limits.conf); if refused: a warning, normal scheduling', None),
     'controller.type': ('adaptive_sliding', 'law: smc, smc_disturbance, adaptive_sliding, pd',
                         None),
     'controller.lambda_per_s': (1.0, 'sliding-surface slope lambda (q_A = [-lambda,0,0,0]), 1/s',
@@ -66,7 +69,7 @@ PARAMETERS = {
     'trajectory.t_start_s': (0.0, 'slew start time, s', (0.0, 1e9)),
     'trajectory.duration_s': (20.0, 'slew duration, s', POSITIVE),
 }
-READ_ONLY = {'control_rate_hz', 'imu_frame_ids'}
+READ_ONLY = {'control_rate_hz', 'imu_frame_ids', 'realtime_priority'}
 
 
 def _euler(v):

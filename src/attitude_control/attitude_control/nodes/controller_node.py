@@ -30,7 +30,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -42,7 +42,7 @@ from attitude_control.validation import ConfigError
 from . import conversions as conv
 from . import topics
 from .executor import fire_on_time
-from .runner import run_node
+from .runner import run_node, set_realtime_priority
 
 
 def _range(lo, hi):
@@ -108,6 +108,14 @@ class ControllerNode(Node):
         if self.telemetry_decimation < 1:
             raise ConfigError(f'ROS parameters: telemetry_decimation: must be >= 1, got '
                               f'{self.telemetry_decimation}')
+        priority = values['realtime_priority']
+        if not 0 <= priority <= 98:
+            raise ConfigError(f'ROS parameters: realtime_priority: must be 0 (off) to 98, got '
+                              f'{priority}')
+        self.scheduling, refused = set_realtime_priority(priority)
+        if refused:
+            self.get_logger().warning(f'realtime_priority {priority}: SCHED_FIFO refused '
+                                      f'({refused}); running with normal scheduling')
         self.get_logger().info(
             f'{self.cfg.type} law, {values["trajectory.type"]} trajectory, '
             f'{values["control_rate_hz"]:g} Hz on the {"simulated" if self.sim else "steady"} '
@@ -259,7 +267,9 @@ class ControllerNode(Node):
 
     def publish_diagnostics(self):
         stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(conv.diagnostic_array(stamp, [self._status()]))
+        status = self._status()
+        status.values.append(KeyValue(key='scheduling', value=self.scheduling))
+        self.pub_diag.publish(conv.diagnostic_array(stamp, [status]))
 
     def shutdown(self):
         """Zero volts before leaving."""

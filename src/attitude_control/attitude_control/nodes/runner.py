@@ -60,6 +60,23 @@ def tune_process_for_latency():
         pass
 
 
+def set_realtime_priority(priority):
+    """Run the calling thread under SCHED_FIFO at ``priority`` (Linux; 0: leave it alone).
+
+    Threads started before the call (the DDS threads) keep normal scheduling. Returns
+    (the scheduling in effect as text, '' or why FIFO was refused); refused without
+    CAP_SYS_NICE or an rtprio limit (``/etc/security/limits.conf``), as for ros2_control's
+    controller manager.
+    """
+    if priority <= 0:
+        return 'SCHED_OTHER', ''
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:    # PermissionError; no sched_* off Linux
+        return 'SCHED_OTHER', f'{type(exc).__name__}: {exc}'
+    return f'SCHED_FIFO {priority}', ''
+
+
 def freeze_startup_objects():
     """Move everything allocated at start-up out of the garbage collector's view (gc.freeze).
 
