@@ -157,3 +157,50 @@ def test_plant_diagnostics_use_the_same_form():
     (st,) = arr.status
     assert arr.header.stamp.sec == 2 and st.level == b'\x01'
     assert {kv.key: kv.value for kv in st.values} == {'finished': 'true', 't_s': '0.5'}
+
+
+def test_a_published_object_arrives_as_the_encoders_bytes():
+    """What a raw subscription receives for a message published as an rclpy object (Fast DDS's
+    own serialization, zero padding, no trailing bytes) is byte for byte what cdr_encode
+    writes: the nodes' bytes are the wire form, not just an equivalent of it."""
+    import time
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from attitude_control import cdr_encode
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node('wire_form_test', context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        got = {}
+        js = JointState(name=['wheel_x', 'wheel_y', 'wheel_z'], position=[1.0, -2.0, 3.5],
+                        velocity=[0.25, 0.0, -7.0])
+        js.header.stamp, js.header.frame_id = Time(sec=12, nanosec=345), 'base_link'
+        cmd = Float64MultiArray(data=[1.5, -2.0, math.pi])
+        cases = {'js': (JointState, js, cdr_encode.JointState('base_link', js.name).encode(
+                     12 * 10 ** 9 + 345, js.position, js.velocity)),
+                 'cmd': (Float64MultiArray, cmd, cdr_encode.Float64MultiArray(3).encode(
+                     cmd.data))}
+        pubs = {}
+        for key, (msg_type, _, _) in cases.items():
+            node.create_subscription(msg_type, f'wire_{key}', lambda raw, k=key: got.setdefault(
+                k, raw), qos, raw=True)
+            pubs[key] = node.create_publisher(msg_type, f'wire_{key}', qos)
+        deadline = time.monotonic() + 20.0
+        while any(p.get_subscription_count() == 0 for p in pubs.values()):
+            assert time.monotonic() < deadline, 'the readers did not match'
+            ex.spin_once(timeout_sec=0.05)
+        for key, (_, msg, _) in cases.items():
+            pubs[key].publish(msg)
+        while len(got) < len(cases):
+            assert time.monotonic() < deadline, f'received only {sorted(got)}'
+            ex.spin_once(timeout_sec=0.05)
+        for key, (_, _, expected) in cases.items():
+            assert got[key] == expected, key
+    finally:
+        rclpy.try_shutdown(context=ctx)
