@@ -15,9 +15,8 @@ sys.path.insert(0, str(REPO / 'test'))     # shared helpers (ros_helpers.py)
 if 'TESTBED_KEEP_DOMAIN' not in os.environ:
     os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 101)
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-# participants announce themselves every 0.25 s (config/fastdds_discovery.xml): a node started
-# by a test is found in well under a second instead of often at the next 3 s announcement
-if not any(os.environ.get(v) for v in ('FASTRTPS_DEFAULT_PROFILES_FILE',
-                                       'FASTDDS_DEFAULT_PROFILES_FILE')):
-    os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(CONFIG / 'fastdds_discovery.xml')
+# participants announce themselves every 0.25 s (config/fastdds_discovery.xml), as in the main
+# job: a node started by a test is found in well under a second, not at the next 3 s announcement
+from testbed_bringup.dds_discovery import use_quick_discovery  # noqa: E402
+use_quick_discovery()
 os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '1')

@@ -14,7 +14,6 @@ from std_srvs.srv import SetBool
 
 from attitude_control import quaternion as Q
 from attitude_control.nodes import topics
-from attitude_control.nodes.runner import set_realtime_priority
 from ros_helpers import CONFIG, NodeProcess, Probe, wait_until
 
 CONTROLLER = 'attitude_control.nodes.controller_node'
@@ -171,10 +170,18 @@ def test_bad_input_gives_zero_and_an_error_until_good_data_and_rearm(graph, faul
 
 
 def _fifo_allowed(priority):
-    """Whether this machine lets a thread take SCHED_FIFO ``priority`` (tried in a thread of
-    its own, which then ends)."""
+    """Whether this machine lets a thread take SCHED_FIFO ``priority``: the system call
+    itself, tried in a thread of its own that then ends (not the node's helper under test)."""
     out = []
-    t = threading.Thread(target=lambda: out.append(set_realtime_priority(priority)[1] == ''))
+
+    def attempt():
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError:
+            out.append(False)
+        else:
+            out.append(True)
+    t = threading.Thread(target=attempt)
     t.start()
     t.join()
     return out[0]
