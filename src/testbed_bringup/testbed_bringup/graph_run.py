@@ -38,8 +38,9 @@ class Monitor(TickJoiner):
                               reliability=ReliabilityPolicy.RELIABLE)
         deep_be = QoSProfile(depth=2000, history=HistoryPolicy.KEEP_LAST,
                              reliability=ReliabilityPolicy.BEST_EFFORT)
-        self._node, self._odometry, self._deep_rel = node, Odometry, deep_rel
-        self._sub_truth = None          # opened last: it is the plant's start signal
+        self._open_truth = lambda: node.create_subscription(   # the plant's start signal
+            Odometry, topics.GROUND_TRUTH, self.on_truth, deep_rel, raw=True)
+        self._sub_truth = None
         # raw: the joiner reads the fields it needs from the CDR (tick_join's docstring)
         self._sub_ref = node.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE,
                                                  self.on_ref, deep_rel, raw=True)
@@ -59,10 +60,8 @@ class Monitor(TickJoiner):
         """Subscribe to the ground truth. The plant waits for this subscriber before it
         publishes t0 (``lockstep.wait_for_subscribers``), so opening it once the controller's
         topics are matched means no reader of this monitor misses the first period."""
-        from attitude_control.nodes import topics
         if self._sub_truth is None:
-            self._sub_truth = self._node.create_subscription(
-                self._odometry, topics.GROUND_TRUTH, self.on_truth, self._deep_rel, raw=True)
+            self._sub_truth = self._open_truth()
 
     def controller_matched(self):
         """The controller's reference and voltage publishers are matched to this monitor."""

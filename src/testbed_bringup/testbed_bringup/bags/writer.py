@@ -6,6 +6,7 @@ type hash and the QoS its publishers offered, so ``ros2 bag info`` and ``ros2 ba
 lab PC read the bag and play each topic with a compatible QoS. Messages are written as
 serialized CDR, exactly as they were received.
 """
+import functools
 from pathlib import Path
 import struct
 
@@ -21,6 +22,7 @@ _MESSAGE_FIELDS = 2 + 4 + 8 + 8
 _CHUNK_LIMIT = 2 ** 20          # rosbags closes a chunk past 1 MiB
 
 
+@functools.cache
 def _lean_writer_class():
     """rosbags' ``Writer`` with two costs of its per-message path removed (rosbags==0.11.9;
     the output is byte for byte stock rosbags', test/bags/test_storage.py):
