@@ -9,13 +9,14 @@ STAMP  := $(VENV)/.installed
 PKGS   := src/attitude_control src/sim_plant src/testbed_drivers src/testbed_bringup
 OUT    ?= out
 
-.PHONY: run test venv scenarios bench clean help
+.PHONY: run test test-quick venv scenarios bench clean help
 
 help:
 	@echo 'make run        the main job: the Fig. 6 scenario (adaptive-sliding, unknown inertia, disturbance)'
-	@echo 'make test       every test (unit, property, integration over DDS)'
+	@echo 'make test       every test (unit, property, integration over DDS, packaging, lint), 2 workers'
+	@echo 'make test-quick cores, protocols, validation, lint: no DDS graph, no full runs (< 1 min)'
 	@echo 'make scenarios  all paper scenarios (Figs. 1-6, section 7, PD baseline): table, JSON, plots in $(OUT)/'
-	@echo 'make bench      the benchmarks under bench/'
+	@echo 'make bench      every benchmark: one table of the speed targets, $(OUT)/bench/results.json'
 	@echo 'make venv       only create the virtual environment'
 
 $(STAMP): requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
@@ -32,11 +33,18 @@ run: $(STAMP)
 scenarios: $(STAMP)
 	$(BIN)/testbed-scenario config/scenarios/*.yaml --out $(OUT)/scenarios
 
+# Two workers (pytest-xdist), each with a ROS domain of its own (test/conftest.py): the graph
+# tests spend much of their time waiting on discovery and real time, which the other overlaps.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
+test-quick: $(STAMP)
+	$(BIN)/python -m pytest -q -m 'not ros and not slow'
+
+# every benchmark in its own process, one table of every speed target (figure, same-run
+# baseline, ratio, target, pass/fail), out/bench/results.json; non-zero if a target is missed
 bench: $(STAMP)
-	@for b in bench/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+	$(BIN)/python bench/run_all.py --out $(OUT)/bench
 
 clean:
 	rm -rf $(OUT) build install log

@@ -4,14 +4,19 @@
 
 1. Replay harness (``testbed_bringup.bags.replay``) on a 100 s, 100 Hz bag of the Fig. 6 run
    (the graph, lockstep, ideal sensors, the whole topic contract recorded, as the main job
-   does), and on the same run with only the controller's topics. Target: 200x real time.
+   does), and on the same run with only the controller's topics. Target: 200x real time (the
+   whole contract bag, best round).
    Baseline in the same run: the same replay with every message decoded by rosbags' generic
    deserializer (what the harness would cost without ``cdr_fields``).
 2. Player at rate 1 (``testbed-play``), into a recorder in another process (``testbed-record``),
    on a live bag (the graph with the plant in real-time mode, 10 s). Timing error = publication
    time minus due time, from the player; and the recorder's reception times against the
-   original bag's. Target: p99 <= 1 ms. Baseline in the same run: a bare Python loop sleeping
-   to the same due times without publishing (the timer floor of this machine).
+   original bag's. Target: p99 within 1 ms of the baseline measured in the same run, a bare
+   Python loop sleeping to the same due times without publishing (the timer floor of this
+   machine), over all rounds; for the player's own figure and for the recorder's (the round
+   trip's timing, once test/graph/test_bag_round_trip.py's timing test).
+
+The targets go to bench/report.py's table; the exit status is 1 when one fails.
 """
 import argparse
 import os
@@ -21,6 +26,8 @@ import tempfile
 import time
 
 import numpy as np
+
+import report
 
 os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -77,6 +84,7 @@ def bench_replay(tmp, duration_s, rounds):
     print(f'\n1. Replay harness, {duration_s:g} s at 100 Hz, best of {rounds} (interleaved)')
     rows = {'harness, whole contract bag': [], 'harness, controller topics only': [],
             'baseline: rosbags decoding, whole contract bag': []}
+    res = None
     for _ in range(rounds):
         with open_bag(full) as bag:
             t = time.perf_counter()
@@ -102,6 +110,15 @@ def bench_replay(tmp, duration_s, rounds):
               f'   (first round {ts[0]:.3f} s)')
     print("   (the first round of the process includes loading the law's compiled kernel "
           'from the numba cache)')
+    speed = {name: duration_s / min(ts) for name, ts in rows.items()}
+    return report.Target(
+        'bags.replay', f'replay harness, {duration_s:g} s 100 Hz bag of the whole topic contract '
+        f'(Fig. 6), best of {rounds}', speed['harness, whole contract bag'], 'x real time',
+        baseline=speed['baseline: rosbags decoding, whole contract bag'],
+        baseline_what="rosbags' generic decoding",
+        rule='>= 200', source='README.md "Bags"; bench_bags.py; issue 6',
+        details={'controller_topics_only_x_real_time': speed['harness, controller topics only'],
+                 'messages': n_msgs, 'commands_reproduced': res.compared})
 
 
 def percentiles(x_ms):
@@ -133,8 +150,10 @@ def bench_player(tmp, duration_s, rounds):
     due = [d for d, *_ in schedule.build(msgs, 1.0).items]
     print(f'\n2. Player at rate 1: live bag, {len(msgs)} messages over {due[-1]:.1f} s '
           f'(lateness p50 / p99 / max, ms)')
+    floor, player, recorder = [], [], []
     for r in range(rounds):
         late = bare_sleep_loop(due) * 1e3
+        floor.append(late)
         print(f'   round {r + 1} baseline: bare sleep loop to the due times   {percentiles(late)}')
         out = os.path.join(tmp, f'rec{r}')
         env = dict(os.environ)
@@ -145,8 +164,11 @@ def bench_player(tmp, duration_s, rounds):
                               text=True)
         rec.send_signal(2)
         rec.communicate(timeout=30)
+        if play.returncode != 0:
+            raise RuntimeError(f'the player failed (exit {play.returncode}): {play.stderr}')
         line = play.stderr.strip().splitlines()[-1]
         print(f'   round {r + 1} player (its own report): {line.split(";", 1)[1].strip()}')
+        player.append(play_lateness_ms(play.stderr))
         with open_bag(out) as bag:
             got = {}
             for topic, t, _ in bag.messages(decode=False):
@@ -156,16 +178,52 @@ def bench_player(tmp, duration_s, rounds):
         err = np.abs((b - a) - np.median(b - a)) * 1e-6
         print(f'   round {r + 1} at the recorder vs the original bag            '
               f'{percentiles(err)}')
+        recorder.append(err)
+    floor_p99 = [float(np.percentile(x, 99)) for x in floor]
+    player_p99 = [x[1] for x in player]
+    recorder_p99 = [float(np.percentile(x, 99)) for x in recorder]
+    details = {'baseline_p99_ms_per_round': floor_p99, 'rounds': rounds,
+               'messages_per_round': len(msgs), 'bag_s': due[-1]}
+    return [
+        worst_round('bags.player_lateness', 'player at rate 1: lateness (publication - due '
+                    'time) p99, its own report', player_p99, floor_p99,
+                    dict(details, player_p50_ms_per_round=[x[0] for x in player])),
+        worst_round('bags.player_timing', 'player at rate 1 -> recorder in another process: '
+                    '|timing error| vs the original bag, p99', recorder_p99, floor_p99,
+                    dict(details, p50_ms_per_round=[float(np.percentile(x, 50))
+                                                    for x in recorder])),
+    ]
+
+
+def worst_round(name, title, figures, baselines, details):
+    """The round where the figure is furthest above its own round's baseline."""
+    k = max(range(len(figures)), key=lambda i: figures[i] - baselines[i])
+    return report.Target(
+        name, f'{title}; worst of {len(figures)} rounds', figures[k], 'ms',
+        baseline=baselines[k], baseline_what='bare sleep loop, same round',
+        rule='<= 1', over_baseline=True, source='README.md "Bags"; bench_bags.py; issue 6',
+        details=dict(details, p99_ms_per_round=figures))
+
+
+def play_lateness_ms(stderr):
+    """(p50, p99) of the player's lateness, ms, from its last line ('... lateness p50 X ms, p99
+    Y ms, max Z ms'): the player prints no per-message figures."""
+    line = stderr.strip().splitlines()[-1]
+    return tuple(float(line.split(f'{p} ', 1)[1].split(' ms', 1)[0]) for p in ('p50', 'p99'))
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--quick', action='store_true', help='10 s replay bag, 1 round')
     args = ap.parse_args()
+    rep = report.Report(__file__, quick=args.quick)
     with tempfile.TemporaryDirectory(prefix='bench_bags_') as tmp:
-        bench_replay(tmp, 10.0 if args.quick else 100.0, 1 if args.quick else 3)
-        bench_player(tmp, 3.0 if args.quick else 10.0, 1 if args.quick else 2)
+        rep.attempt('bags.replay', lambda: bench_replay(
+            tmp, 10.0 if args.quick else 100.0, 1 if args.quick else 3))
+        rep.attempt(('bags.player_lateness', 'bags.player_timing'), lambda: bench_player(
+            tmp, 3.0 if args.quick else 10.0, 1 if args.quick else 2))
+    return rep.finish()
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

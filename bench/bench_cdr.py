@@ -12,9 +12,13 @@ rounds):
    reader (the fields the nodes use, straight from the bytes a raw subscription gives).
 
 No DDS here: take and publish themselves cost on top of both sides (see the module docstrings).
+
+No speed target is stated for these; bench/report.py's table shows the sums over the message
+types against the rclpy baseline as figures without a target (info).
 """
 import argparse
 import statistics
+import sys
 import time
 
 from rclpy.serialization import deserialize_message, serialize_message
@@ -27,6 +31,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, MagneticField
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+import report
 
 NS = 10**9
 T_NS = 123 * NS + 456_789_000
@@ -160,6 +166,8 @@ def main():
     ap.add_argument('--quick', action='store_true', help='fewer messages a round')
     args = ap.parse_args()
     n, rounds = (300, 3) if args.quick else (2000, 5)
+    rep = report.Report(__file__, quick=args.quick)
+    per_type = {}
     print(f'CDR by hand vs rclpy objects, us per message (median of {rounds} rounds of {n})')
     print(f'   {"message":40s} {"build+serialize":>15s} {"encode":>7s} {"x":>5s}'
           f'   {"deserialize":>11s} {"decoder":>7s} {"x":>5s}')
@@ -171,15 +179,32 @@ def main():
         t_des = per_call_us(lambda: deserialize_message(raw, cls), n, rounds)
         line = (f'   {name:40s} {t_obj:15.2f} {t_enc:7.2f} {t_obj / t_enc:5.1f}'
                 f'   {t_des:11.2f}')
+        t_dec = None
         if decode is not None:
             t_dec = per_call_us(lambda: decode(raw), n, rounds)
             line += f' {t_dec:7.2f} {t_des / t_dec:5.1f}'
         else:
             line += f' {"-":>7s} {"":>5s}'
         print(line)
+        per_type[name] = {'build_serialize_us': t_obj, 'encode_us': t_enc,
+                          'deserialize_us': t_des, 'decoder_us': t_dec}
     print('   (encode: the bytes rclpy publishes with publish(bytes); decoder: the fields the '
           'nodes use)')
+    with_dec = [v for v in per_type.values() if v['decoder_us'] is not None]
+    rep.add(report.Target(
+        'cdr.encode', f'cdr_encode, sum over the {len(per_type)} hot-path message types, us',
+        sum(v['encode_us'] for v in per_type.values()), 'us',
+        baseline=sum(v['build_serialize_us'] for v in per_type.values()),
+        baseline_what='rclpy objects + serialize',
+        source='README.md "Speed on the graph" (figures only)', details=per_type))
+    rep.add(report.Target(
+        'cdr.decode', f'cdr_fields readers, sum over the {len(with_dec)} types they read, us',
+        sum(v['decoder_us'] for v in with_dec), 'us',
+        baseline=sum(v['deserialize_us'] for v in with_dec),
+        baseline_what='deserialize_message',
+        source='README.md "Speed on the graph" (figures only)'))
+    return rep.finish()
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -3,12 +3,16 @@
 One update = gyro propagation + accelerometer vector update + magnetometer vector update (the
 magnetometer is given at every sample here, the worst case). Both filters process the same
 GY-80 model samples of the paper's Fig. 6 manoeuvre (400 Hz), side by side in the same run.
-Prints the figures (median over repeats of the mean time per sample); not a test.
+Prints the figures (median over repeats of the mean time per sample); not a test. Target: one
+MEKF update within a budget of 100 us (median), in bench/report.py's table (exit status 1 when
+missed).
 
-Run: .venv/bin/python bench/bench_estimator.py
+Run: .venv/bin/python bench/bench_estimator.py [--quick]
 """
+import argparse
 import math
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -17,6 +21,8 @@ from attitude_control import quaternion as qa
 from attitude_control.estimation.baseline import MadgwickBaseline
 from attitude_control.estimation.mekf import MEKF
 from sim_plant.sensors import GY80Model, GY80Params
+
+import report
 
 RATE_HZ = 400.0
 N = 4000
@@ -69,15 +75,21 @@ def time_parts(data, warm=200):
 
 
 def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--quick', action='store_true', help='3 repeats')
+    args = ap.parse_args()
+    repeats = 3 if args.quick else REPEATS
+    rep = report.Report(__file__, quick=args.quick)
+    report.need('ahrs', 'the ahrs package (the Madgwick baseline)', report.pip('AHRS==0.4.0'))
     data = samples()
     ekf, mad = [], []
-    for _ in range(REPEATS):       # alternate so that both see the same machine load
+    for _ in range(repeats):       # alternate so that both see the same machine load
         ekf.append(run_once(MEKF(), data))
         mad.append(run_once(MadgwickBaseline(gain=0.3), data))
     t_pred, t_acc, t_mag, f = time_parts(data)
     e_med, m_med = statistics.median(ekf), statistics.median(mad)
     print(f'samples: {N} at {RATE_HZ:.0f} Hz (Fig. 6 manoeuvre, GY-80 model), '
-          f'mag at every sample, {REPEATS} alternating repeats, numpy {np.__version__}, '
+          f'mag at every sample, {repeats} alternating repeats, numpy {np.__version__}, '
           f'load average {open("/proc/loadavg").read().split()[0]}')
     print(f'MEKF     one update (propagate + accel + mag): median {e_med * 1e6:6.1f} us, '
           f'min {min(ekf) * 1e6:6.1f} us -> {e_med * RATE_HZ * 100:.2f} % of a core at '
@@ -89,7 +101,16 @@ def main():
           f'min {min(mad) * 1e6:6.1f} us -> {m_med * RATE_HZ * 100:.2f} % of a core')
     print(f'ratio MEKF / Madgwick (medians): {e_med / m_med:.2f}; MEKF budget 100 us: '
           f'{"met" if e_med <= 100e-6 else "NOT met"}')
+    rep.add(report.Target(
+        'estimator.mekf_update', 'MEKF, one update (propagate + accel + mag), median over '
+        f'{repeats} repeats', e_med * 1e6, 'us', baseline=m_med * 1e6,
+        baseline_what='ahrs Madgwick, same samples', rule='<= 100',
+        source='bench_estimator.py ("MEKF budget 100 us"); docs/estimation.md',
+        details={'mekf_min_us': min(ekf) * 1e6, 'madgwick_min_us': min(mad) * 1e6,
+                 'parts_us': {'propagate': t_pred * 1e6, 'accel': t_acc * 1e6,
+                              'mag': t_mag * 1e6}}))
+    return rep.finish()
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

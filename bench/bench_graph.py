@@ -11,12 +11,18 @@
    sleeping to 400 Hz deadlines, i.e. the timer jitter this machine gives any process. Runs:
    plain timer (timer_lead_s 0), woken 0.3 ms early (fire_on_time), and that with the control
    thread under SCHED_FIFO 50 (config/controller.yaml's realtime_priority; normal scheduling
-   where the OS refuses it). Target: jitter p99 < 10 % of 2.5 ms.
+   where the OS refuses it). Target: jitter p99 < 10 % of 2.5 ms, at the publisher, with the
+   config file's setting (lead 0.3 ms + SCHED_FIFO 50), over both rounds.
 3. Lockstep: the Fig. 6 scenario, 100 s at 100 Hz, plant and controller over DDS; beside it the
-   same scenario in process. Target: 10x real time.
+   same scenario in process. Target: 10x real time (the whole run with node start-up).
 Sections 1-3 each run the nodes with the suite's LeanExecutor (attitude_control/nodes/
 executor.py) and, as the baseline, with rclpy's SingleThreadedExecutor (ATTITUDE_EXECUTOR).
 All nodes run as separate processes in a private ROS domain.
+
+    .venv/bin/python bench/bench_graph.py [--sections 1,2,3] [--quick]
+
+The targets go to bench/report.py's table (the rclpy executor's figures in their details);
+the exit status is 1 when one fails.
 """
 import os
 import statistics
@@ -24,6 +30,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+import report
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.normpath(os.path.join(HERE, '..'))
@@ -181,6 +189,15 @@ def stop(p):
         p.kill()
 
 
+def wait_matched(b, proc):
+    """The bench waits for the node ``proc``; stops it when it does not appear."""
+    try:
+        b.wait_matched()
+    except BaseException:
+        stop(proc)
+        raise
+
+
 def rate(b, params, name, kind, extra=(), seconds=10.0):
     """The controller at 400 Hz on its steady clock; jitter of the command arrivals, CPU.
     ``extra``: more parameters, 'name:=value'."""
@@ -189,7 +206,7 @@ def rate(b, params, name, kind, extra=(), seconds=10.0):
                     '-p', 'control_rate_hz:=400.0', '-p', 'auto_arm:=true',
                     '-p', 'trajectory.type:=hold', '-p', 'telemetry_decimation:=4', *more,
                     executor=kind)
-    b.wait_matched()
+    wait_matched(b, ctl)
     b.arrivals.clear()
     b.sources.clear()
     c0, w0 = cpu_seconds(ctl.pid), time.perf_counter()
@@ -214,9 +231,12 @@ def rate(b, params, name, kind, extra=(), seconds=10.0):
     src = [1e-9 * t for t in b.sources[n0:]]
     print(f'   {name}: {len(arr) / (arr[-1] - arr[0]):.1f} commands/s, controller CPU '
           f'{100 * cpu / wall:.1f} % of one core ({k} input pairs sent)')
-    for label, times in (('published (DDS source stamp)', src), ('received by the bench', arr)):
-        print_jitter(label, times)
+    out = {'cpu_percent': 100 * cpu / wall}
+    for key, label, times in (('published', 'published (DDS source stamp)', src),
+                              ('received', 'received by the bench', arr)):
+        out[key] = print_jitter(label, times)
     b.spin_for(0.5)
+    return out
 
 
 def print_jitter(label, times):
@@ -225,15 +245,16 @@ def print_jitter(label, times):
     print(f'      {label:29s} period p50 {statistics.median(periods):.3f} ms, '
           f'|period - 2.5 ms| p50 {pct(jitter, 50):.3f} p99 {pct(jitter, 99):.3f} '
           f'max {max(jitter):.3f} ms: p99 = {100 * pct(jitter, 99) / 2.5:.1f} % of the period')
+    return jitter
 
 
-def timer_floor(seconds=10.0):
+def timer_floor(seconds):
     """Baseline: a bare Python process sleeping to 400 Hz deadlines (what the OS gives)."""
     out = subprocess.run([sys.executable, '-c', TIMER_FLOOR, str(int(seconds * 400))],
                          capture_output=True, text=True, check=True).stdout.split()
     times = [float(t) for t in out][len(out) // 20:]
     print('   baseline, a bare sleep-to-deadline loop (no ROS) in its own process:')
-    print_jitter('wake-ups', times)
+    return print_jitter('wake-ups', times)
 
 
 def main():
@@ -244,41 +265,49 @@ def main():
                     help='section 2: timer leads to compare, s (default 0,0.0003)')
     ap.add_argument('--priority', type=int, default=50,
                     help='section 2: also run with this realtime_priority (0: not)')
+    ap.add_argument('--quick', action='store_true',
+                    help='one round of sections 1-2, 100 round trips, 3 s rate runs')
     args = ap.parse_args()
     sections = set(args.sections.split(','))
     leads = [float(x) for x in args.leads.split(',')]
     params = os.path.join(REPO, 'config', 'controller.yaml')
+    rep = report.Report(__file__, quick=args.quick)
+    rounds = 1 if args.quick else 2
     b = Bench()
     if '1' in sections:
-        section_latency(b, params)
+        rep.attempt('graph.latency', lambda: latency_target(
+            section_latency(b, params, rounds, 100 if args.quick else 500)))
     if '2' in sections:
-        section_rate(b, params, leads, args.priority)
+        rep.attempt('graph.jitter_400hz', lambda: section_rate(
+            b, params, leads, args.priority, rounds, 3.0 if args.quick else 10.0))
     b.node.destroy_node()
     if '3' in sections:
-        section_lockstep()
+        rep.attempt('graph.lockstep_fig6', section_lockstep)
+    return rep.finish()
 
 
-def section_latency(b, params):
-    print('1. latency imu/data -> wheels/voltage_cmd (ms), 1000 round trips each, interleaved;'
-          " controller with the LeanExecutor and, as baseline, rclpy's SingleThreadedExecutor")
+def section_latency(b, params, rounds=2, n=500):
+    print(f'1. latency imu/data -> wheels/voltage_cmd (ms), {rounds * n} round trips each, '
+          "interleaved; controller with the LeanExecutor and, as baseline, rclpy's "
+          'SingleThreadedExecutor')
     res = {'echo': [], 'controller': [], 'echo (rclpy executor)': [],
            'controller (rclpy executor)': []}
-    for _ in range(2):
+    for _ in range(rounds):
         for name, kind in (('echo', 'lean'), ('echo (rclpy executor)', 'standard')):
             echo = subprocess.Popen([sys.executable, '-c', ECHO], stdout=subprocess.DEVNULL,
                                     stderr=subprocess.DEVNULL,
                                     env=dict(os.environ, ATTITUDE_EXECUTOR=kind))
-            b.wait_matched()
-            res[name] += b.latency(500, with_wheels=False)
+            wait_matched(b, echo)
+            res[name] += b.latency(n, with_wheels=False)
             stop(echo)
         for name, kind in (('controller', 'lean'), ('controller (rclpy executor)', 'standard')):
             ctl = node_proc('attitude_control.nodes.controller_node', '--params-file', params,
                             '-p', 'use_sim_time:=true', '-p', 'auto_arm:=true',
                             '-p', 'trajectory.type:=hold', '-p', 'realtime_priority:=0',
                             executor=kind)       # (normal scheduling, as the echo node)
-            b.wait_matched()
+            wait_matched(b, ctl)
             b.arrivals.clear()
-            res[name] += b.latency(500, with_wheels=True)
+            res[name] += b.latency(n, with_wheels=True)
             stop(ctl)
             b.spin_for(0.5)
     for name, v in res.items():
@@ -291,10 +320,38 @@ def section_latency(b, params):
         added50 = 1e3 * (statistics.median(res[name]) - statistics.median(res[echo]))
         print(f'   {name} adds {added:.3f} ms at p99 ({added50:.3f} ms at p50) over {echo}; '
               'target <= 0.3 ms at p99')
+    return res
 
 
-def section_rate(b, params, leads, priority):
-    print('2. controller on its steady-clock timer at 400 Hz for 10 s (inputs at 400 Hz, '
+def latency_target(res):
+    def ms(name, p):
+        v = res[name]
+        if not v:
+            return float('nan')
+        return 1e3 * (statistics.median(v) if p == 50 else pct(v, p))
+    lost = {name: len(v) for name, v in res.items()}
+    return report.Target(
+        'graph.latency', 'latency imu/data -> wheels/voltage_cmd through the controller '
+        '(LeanExecutor, simulated time), p99', ms('controller', 99), 'ms',
+        baseline=ms('echo', 99), baseline_what='echo node',
+        rule='<= 0.3', over_baseline=True, source='README.md "Speed on the graph"; issue 3',
+        details={'controller_p50_ms': ms('controller', 50), 'echo_p50_ms': ms('echo', 50),
+                 'rclpy_executor_controller_p99_ms': ms('controller (rclpy executor)', 99),
+                 'rclpy_executor_echo_p99_ms': ms('echo (rclpy executor)', 99),
+                 'round_trips_answered': lost})
+
+
+def fifo_refused(priority):
+    """Why this machine refuses SCHED_FIFO at ``priority`` to a normal process ('' if not)."""
+    probe = ('import os, sys\ntry:\n    os.sched_setscheduler(0, os.SCHED_FIFO, '
+             'os.sched_param(int(sys.argv[1])))\nexcept Exception as e:\n    print(e)')
+    return subprocess.run([sys.executable, '-c', probe, str(priority)], capture_output=True,
+                          text=True).stdout.strip()
+
+
+def section_rate(b, params, leads, priority, rounds=2, seconds=10.0):
+    print(f'2. controller on its steady-clock timer at 400 Hz for {seconds:g} s (inputs at '
+          '400 Hz, '
           'telemetry every 4th period = 100 Hz); target: jitter p99 < 10 % of the period. '
           'LeanExecutor with the timer lead of fire_on_time (timer_lead_s; 0: a plain timer) '
           'and with its control thread under SCHED_FIFO (realtime_priority)')
@@ -304,10 +361,45 @@ def section_rate(b, params, leads, priority):
         runs.append((f'LeanExecutor, lead 0.3 ms, SCHED_FIFO {priority}', 'lean',
                      ['timer_lead_s:=0.0003', f'realtime_priority:={priority}']))
     runs.append(('rclpy executor', 'standard', ['realtime_priority:=0']))
-    for _ in range(2):                                 # interleaved with the baseline
-        timer_floor()
+    # the target's run: the config file's setting (or the longest lead without FIFO)
+    judged = runs[-2][0]
+    floor, got = [], {name: [] for name, _, _ in runs}
+    per_round = {name: [] for name, _, _ in runs}
+    failed_runs = []
+    for _ in range(rounds):                            # interleaved with the baseline
+        floor += timer_floor(seconds)
         for name, kind, extra in runs:
-            rate(b, params, name, kind, extra)
+            try:
+                r = rate(b, params, name, kind, extra, seconds)
+            except RuntimeError as exc:        # one run lost; the others still count
+                print(f'   {name}: failed: {exc}')
+                failed_runs.append(f'{name}: {exc}')
+                continue
+            got[name].append(r)
+            per_round[name].append(100 * pct(r['published'], 99) / 2.5)
+    refused = fifo_refused(priority) if priority else ''
+
+    def p99_percent(jitter):
+        return 100 * pct(jitter, 99) / 2.5 if jitter else float('nan')
+    notes = [f'run failed: {x}' for x in failed_runs]
+    if refused:
+        notes.append(f'SCHED_FIFO {priority} refused here ({refused}): the run used normal '
+                     'scheduling (rtprio rights: docs/interfaces.md)')
+    note = '; '.join(notes)
+    return report.Target(
+        'graph.jitter_400hz', f'400 Hz controller timer, period jitter p99 at the publisher '
+        f'(DDS source stamp), % of 2.5 ms; {judged}',
+        p99_percent([j for r in got[judged] for j in r['published']]), '%',
+        baseline=p99_percent(floor), baseline_what='bare sleep loop',
+        rule='< 10', source='README.md "Speed on the graph"; issue 3', note=note,
+        details={'p99_percent_per_round': per_round,
+                 'p99_percent_received': {n: p99_percent([j for r in v for j in r['received']])
+                                          for n, v in got.items()},
+                 'p99_percent_published': {n: p99_percent([j for r in v for j in r['published']])
+                                           for n, v in got.items()},
+                 'controller_cpu_percent': {n: [r['cpu_percent'] for r in v]
+                                            for n, v in got.items()},
+                 'seconds_per_run': seconds, 'rounds': rounds})
 
 
 def section_lockstep():
@@ -335,7 +427,20 @@ def section_lockstep():
               f'{loop:6.2f} s ({100 / loop:5.1f}x real time, {res.steps / loop:6.0f} periods/s); '
               f'periods lost {res.metrics["graph"]["periods_lost"]}')
     print(f'   in process: {t_in:6.2f} s wall, {100 / t_in:5.1f}x real time; target over DDS: 10x')
+    (t_lean, r_lean), (t_std, r_std) = runs['LeanExecutor'], runs['rclpy executor']
+    lost = r_lean.metrics['graph']['periods_lost']
+    return report.Target(
+        'graph.lockstep_fig6', 'lockstep Fig. 6 over DDS (100 s at 100 Hz), LeanExecutor, whole '
+        'run with node start-up', 100 / t_lean, 'x real time',
+        baseline=100 / t_std, baseline_what='rclpy executor',
+        rule='>= 10', source='README.md "Speed on the graph"; issue 3',
+        note=f'{lost} periods lost' if lost else '',
+        details={'loop_x_real_time': 100 / r_lean.metrics['graph']['loop_wall_s'],
+                 'rclpy_executor_loop_x_real_time': 100 / r_std.metrics['graph']['loop_wall_s'],
+                 'in_process_x_real_time': 100 / t_in,
+                 'periods_lost': {n: r.metrics['graph']['periods_lost']
+                                  for n, (_, r) in runs.items()}})
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

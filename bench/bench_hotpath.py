@@ -17,7 +17,11 @@ once on a copy of ``src/`` at ``BASE`` (``git archive``, put first on ``PYTHONPA
 wins over the editable installs), alternating. The commands of both are compared: the
 optimisation must not change the results beyond float rounding.
 
-    .venv/bin/python bench/bench_hotpath.py              # old vs new table
+No speed target is stated (README: 81 us per period, down from 188 us); bench/report.py's
+table shows the sum of the medians per period, new against old, as figures without a target
+(info). Without git or without ``BASE`` in the clone the old tree's baseline is absent.
+
+    .venv/bin/python bench/bench_hotpath.py [--quick]    # old vs new table
     .venv/bin/python bench/bench_hotpath.py --profile plant|controller   # cProfile, this tree
 """
 import argparse
@@ -29,6 +33,8 @@ import sys
 import tarfile
 import tempfile
 import time
+
+import report
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.normpath(os.path.join(HERE, '..'))
@@ -193,19 +199,25 @@ def profile(which, n):
 
 # ---------------------------------------------------------------------------- driver
 def base_tree(tmp):
-    """A copy of src/ at BASE, extracted with git archive (no worktree, no checkout)."""
+    """(a copy of src/ at BASE, extracted with git archive (no worktree, no checkout), '') or
+    (None, why not)."""
     tar_path = os.path.join(tmp, 'base.tar')
-    with open(tar_path, 'wb') as f:
-        proc = subprocess.run(['git', '-C', REPO, 'archive', BASE, 'src'], stdout=f,
-                              stderr=subprocess.PIPE, text=False)
+    try:
+        with open(tar_path, 'wb') as f:
+            proc = subprocess.run(['git', '-C', REPO, 'archive', BASE, 'src'], stdout=f,
+                                  stderr=subprocess.PIPE, text=False)
+    except FileNotFoundError:
+        why = 'git is not installed (apt-get install git)'
+        print(f'no baseline: {why}')
+        return None, why
     if proc.returncode != 0:          # e.g. a shallow clone: the baseline is not there
-        print(f'skipped: the baseline commit {BASE} is not in this clone '
-              f'({proc.stderr.decode(errors="replace").strip()}); '
-              f'git fetch --unshallow gets it')
-        sys.exit(0)
+        why = (f'commit {BASE} is not in this clone '
+               f'({proc.stderr.decode(errors="replace").strip()}); git fetch --unshallow gets it')
+        print(f'no baseline: {why}')
+        return None, why
     with tarfile.open(tar_path) as tar:
         tar.extractall(tmp, filter='data')
-    return os.path.join(tmp, 'src')
+    return os.path.join(tmp, 'src'), ''
 
 
 def run_worker(src, n, repeats, numba_cache=None):
@@ -235,21 +247,30 @@ def main():
     ap.add_argument('--profile', choices=('plant', 'controller'))
     ap.add_argument('-n', type=int, default=N_PERIODS, help='periods per run')
     ap.add_argument('--repeats', type=int, default=REPEATS)
+    ap.add_argument('--quick', action='store_true', help='500 periods, 1 run, 1 round')
     args = ap.parse_args()
+    if args.quick:
+        args.n, args.repeats = min(args.n, 500), 1
     if args.worker:
         return worker(args.n, args.repeats)
     if args.profile:
         return profile(args.profile, args.n)
+    rep = report.Report(__file__, quick=args.quick)
+    rounds = 1 if args.quick else 2
     with tempfile.TemporaryDirectory(prefix='hotpath_base_') as tmp:
-        base_src = base_tree(tmp)
+        base_src, why = base_tree(tmp)
         new_src = os.path.join(REPO, 'src')
         runs = {'old': [], 'new': []}
-        for _ in range(2):                        # alternate: machine load hits both alike
-            runs['old'].append(run_worker(base_src, args.n, args.repeats,
-                                          os.path.join(tmp, 'numba_cache')))
+        for _ in range(rounds):                   # alternate: machine load hits both alike
+            if base_src:
+                runs['old'].append(run_worker(base_src, args.n, args.repeats,
+                                              os.path.join(tmp, 'numba_cache')))
             runs['new'].append(run_worker(new_src, args.n, args.repeats))
-    print(f'Fig. 6 closed loop in process, {args.n} periods x {args.repeats} runs x 2 rounds; '
-          f'us per period, median (mean) of the best run')
+    print(f'Fig. 6 closed loop in process, {args.n} periods x {args.repeats} runs x {rounds} '
+          'rounds; us per period, median (mean) of the best run')
+    if not base_src:
+        runs['old'] = runs['new']        # the table's old column then repeats the new one
+        print(f'  (no old tree: {why}; the old column repeats the new one)')
     print(f'  old = {BASE}, imported from {runs["old"][0]["src"]}')
     print(f'  new = this checkout, imported from {runs["new"][0]["src"]}')
     labels = {'plant_step': 'plant: command -> snapshot (step + GY-80 + encoders)',
@@ -282,7 +303,15 @@ def main():
         d_fin = max(max_rel_diff(old['final'][k], new['final'][k]) for k in old['final'])
         print(f'    same results: max relative difference of the {len(old["commands"])} '
               f'commands {d_cmd:.2e}, of the final state / estimates / readings {d_fin:.2e}')
+        rep.add(report.Target(
+            f'hotpath.period_{mode}', f'one lockstep period in process, sum of the medians of '
+            f'its parts, {title}', totals['new'], 'us',
+            baseline=totals['old'] if base_src else None,
+            baseline_what=f'tree at {BASE}'
+            if base_src else why, source='README.md "Speed on the graph" (figures only)',
+            details={'max_rel_diff_commands': d_cmd, 'max_rel_diff_final': d_fin}))
+    return rep.finish()
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

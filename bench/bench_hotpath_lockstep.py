@@ -5,11 +5,16 @@ alternating in one run so machine load hits both alike.
 processes inherit it), ``new`` the checkout. Each run prints the loop's wall time (first to last
 period) and its speed in x real time.
 
-    .venv/bin/python bench/bench_hotpath_lockstep.py [--rounds 2]
+No target of its own (the 10x real time of the lockstep run is judged in bench_graph's
+``graph.lockstep_fig6``): bench/report.py's table shows the loop's speed, new against old, as
+a figure without a target (info). Without the old tree the baseline is absent.
+
+    .venv/bin/python bench/bench_hotpath_lockstep.py [--rounds 2] [--quick]
 """
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -17,6 +22,7 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import bench_hotpath as hp  # noqa: E402
+import report  # noqa: E402
 
 RUN = r"""
 import json, os, sys, tempfile, time
@@ -53,12 +59,17 @@ def run(src, numba_cache=None):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--rounds', type=int, default=2)
+    ap.add_argument('--quick', action='store_true', help='1 round')
     args = ap.parse_args()
+    if args.quick:
+        args.rounds = 1
+    rep = report.Report(__file__, quick=args.quick)
     out = {'old': [], 'new': []}
     with tempfile.TemporaryDirectory(prefix='hotpath_base_') as tmp:
-        base_src = hp.base_tree(tmp)
+        base_src, why = hp.base_tree(tmp)
         for _ in range(args.rounds):
-            out['old'].append(run(base_src, os.path.join(tmp, 'numba_cache')))
+            if base_src:
+                out['old'].append(run(base_src, os.path.join(tmp, 'numba_cache')))
             out['new'].append(run(os.path.join(hp.REPO, 'src')))
     print(f'lockstep Fig. 6 over DDS, LeanExecutor, 100 s at 100 Hz; old = {hp.BASE}, '
           'new = this checkout, alternating')
@@ -70,6 +81,20 @@ def main():
     same = all(a['rms'] == b['rms'] for a in out['old'] for b in out['new'])
     print(f'   RMS errors of old and new identical: {same}')
 
+    def speed(which):
+        return statistics.median(100 / r['loop'] for r in out[which]) if out[which] else None
+    rep.add(report.Target(
+        'hotpath.lockstep_loop', 'lockstep Fig. 6 over DDS, LeanExecutor, the loop (first to '
+        f'last period), median of {args.rounds}', speed('new'), 'x real time',
+        baseline=speed('old'),
+        baseline_what=f'tree at {hp.BASE}' if base_src else why,
+        source='bench_hotpath_lockstep.py (figures only; 10x judged in graph.lockstep_fig6)',
+        note='' if same else 'the RMS errors of old and new differ',
+        details={'new_loop_s': [r['loop'] for r in out['new']],
+                 'old_loop_s': [r['loop'] for r in out['old']],
+                 'periods_lost_new': [r['lost'] for r in out['new']]}))
+    return rep.finish()
+
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

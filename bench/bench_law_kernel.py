@@ -1,7 +1,9 @@
 """Per-step cost of SlidingModeController.compute: the interpreted Python path
 (``_compute_python``, the code before the kernel) vs the compiled kernel (``compute``), side by
 side in the same run, for every law variant, on states near the sliding surface (the
-estimators' gate opens) and far from it. Also checks that both give the same numbers.
+estimators' gate opens) and far from it. Also checks that both give the same numbers (exit
+status 1 when not). No speed target is stated: bench/report.py's table shows the Fig. 6 law
+(adaptive, near the surface) against the Python path as a figure without a target (info).
 
     .venv/bin/python bench/bench_law_kernel.py [--steps N] [--repeats R]
 """
@@ -19,6 +21,8 @@ from attitude_control.laws import kernel, Measurement
 from attitude_control.laws.actuator import ActuatorModel
 from attitude_control.laws.adaptation import AdaptationParams
 from attitude_control.laws.sliding_mode import SlidingGains, SlidingModeController
+
+import report
 
 J = np.array([[0.4, -0.0016, 0.0174], [-0.0016, 3.3033, 0.0088], [0.0174, 0.0088, 3.3687]])
 J_W = np.full(3, 0.00172)
@@ -74,7 +78,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--steps', type=int, default=5000)
     ap.add_argument('--repeats', type=int, default=5)
+    ap.add_argument('--quick', action='store_true', help='1000 steps, 3 repeats')
     args = ap.parse_args()
+    if args.quick:
+        args.steps, args.repeats = min(args.steps, 1000), min(args.repeats, 3)
+    rep = report.Report(__file__, quick=args.quick)
     t0 = time.perf_counter()
     modes = kernel.blas_modes()
     make_law('adaptive_sliding').compute(0.0, *inputs(1, True)[0])
@@ -86,6 +94,7 @@ def main():
     print(f'{"variant":24s} {"states":6s} {"python us":>10s} {"kernel us":>10s} {"speed-up":>9s}'
           f' {"adapting":>8s}')
     worst = 0.0
+    figures = {}
     for name, options in VARIANTS:
         for near in (True, False):
             data = inputs(args.steps, near)
@@ -107,10 +116,20 @@ def main():
                 t_old.append(time_per_step(old._compute_python, data))
                 t_new.append(time_per_step(new.compute, data))
             o, n = statistics.median(t_old), statistics.median(t_new)
+            figures[f'{name}, {"near" if near else "far"}'] = {'python_us': o, 'kernel_us': n}
             print(f'{name:24s} {"near" if near else "far":6s} {o:10.2f} {n:10.2f} '
                   f'{o / n:8.1f}x {adapting / 5:7.0f}%')
     print(f'max relative difference kernel vs Python: {worst:.3g}')
-    return 0 if worst == 0.0 or not math.isfinite(worst) else 1
+    fig6 = figures['adaptive, near']
+    rep.add(report.Target(
+        'law_kernel.adaptive', 'SlidingModeController.compute, adaptive (the Fig. 6 law), states '
+        f'near the surface, median of {args.repeats}', fig6['kernel_us'], 'us',
+        baseline=fig6['python_us'], baseline_what='_compute_python',
+        source='bench_law_kernel.py (figures only)',
+        note='' if worst == 0.0 else f'kernel vs Python differ by {worst:.3g} (relative)',
+        details={'variants': figures, 'max_relative_difference': worst}))
+    status = rep.finish()
+    return status if worst == 0.0 or not math.isfinite(worst) else 1
 
 
 if __name__ == '__main__':

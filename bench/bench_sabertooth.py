@@ -9,11 +9,17 @@
    unpaced (CPU/pty bound). The rate is measured from what the emulator decoded, in steady
    state (after the pty buffer has filled).
 
+No speed target is stated; bench/report.py's table shows (a) against the line limit as a
+figure without a target (info).
+
 Run: .venv/bin/python bench/bench_sabertooth.py
 """
 import os
+import sys
 import tempfile
 import time
+
+import report
 
 from testbed_drivers.emulators.virtual_sabertooth import VirtualSabertooth, VirtualSabertoothPty
 from testbed_drivers.sabertooth import protocol as p
@@ -76,6 +82,7 @@ def over_pty(paced, seconds=3.0, warmup_s=1.0):
 
 
 def main():
+    rep = report.Report(__file__)
     print(f'Sabertooth 2x32 command-rate benchmark at {BAUD} baud, {WHEELS} wheels, 8N1 '
           f'({BITS_PER_BYTE} bits/byte)')
     print('\n1. Theoretical line limit (one Set packet per wheel per cycle):')
@@ -103,7 +110,15 @@ def main():
           'the core is not the bottleneck at 115200 baud; the Get polling one packet per '
           'step also competes for the line in (a). A real rig runs at rate_hz (100 Hz '
           'default), well inside the limit.')
+    rep.add(report.Target(
+        'sabertooth.paced_rate', f'driver core -> virtual Sabertooth over a pty paced at {BAUD} '
+        f'baud, {WHEELS} wheels, command cycles/s', rate, 'cycles/s', baseline=limit,
+        baseline_what='line limit, computed',
+        source='bench_sabertooth.py (figures only); docs/hardware-setup.md',
+        details={'unpaced_cycles_per_s': rate_u, 'core_cpu_cycles_per_s': cpu,
+                 'serial_errors': errors + errors_u}))
+    return rep.finish()
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -5,8 +5,12 @@ baseline of the same loop integrating the readable numpy reference model with th
 Python RK4 (over a shorter run, since it is ~20x slower), the steps per second, the wall and
 CPU time of a 100 s run and the real-time factor; then the peak Python heap of a 100 s and a
 400 s run (tracemalloc) to show that memory stays flat with run length.
-Target (issue 2): 100 s of simulated time in <= 1 s of wall time (>= 100x real time).
+Target (issue 2): 100 s of simulated time in <= 1 s of wall time (>= 100x real time), the
+median of the interleaved runs; it goes to bench/report.py's table (exit status 1 when missed).
+
+    .venv/bin/python bench/bench_scenario.py [--quick]
 """
+import argparse
 import os
 import statistics
 import sys
@@ -15,6 +19,8 @@ import tracemalloc
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..', 'src', 'testbed_bringup'))
+
+import report  # noqa: E402
 
 from testbed_bringup.runner import run_scenario  # noqa: E402
 from testbed_bringup.scenario_config import load_scenario  # noqa: E402
@@ -39,31 +45,46 @@ def timed(scenario):
 
 
 def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--quick', action='store_true', help='2 runs, no memory figures')
+    args = ap.parse_args()
+    runs = 2 if args.quick else 5
+    rep = report.Report(__file__, quick=args.quick)
     sc = load_scenario(FIG6)
     run_scenario(load_scenario(FIG6), record=False)   # warm-up (numba cache, imports)
     base = load_scenario(FIG6)
     base.simulation.duration_s = 10.0
     base.disturbance = _GenericDisturbance(base.disturbance)
     rows = {'kernel': [], 'baseline': []}
-    for _ in range(5):
+    for _ in range(runs):
         res, wall, cpu = timed(sc)
         rows['kernel'].append((res.steps, wall, cpu))
         res_b, wall_b, cpu_b = timed(base)
         rows['baseline'].append((res_b.steps, wall_b, cpu_b))
-    print('Fig. 6 scenario, 100 Hz control, 5 RK4 sub-steps, median of 5 interleaved runs')
+    print(f'Fig. 6 scenario, 100 Hz control, 5 RK4 sub-steps, median of {runs} interleaved runs')
     print(f'{"plant integrator":34s} {"steps/s":>9s} {"wall s/100 s":>13s} '
           f'{"CPU s/100 s":>12s} {"real-time x":>12s}')
+    speed = {}
     for name, label in (('kernel', 'compiled kernel (project)'),
                         ('baseline', 'numpy reference + Python RK4')):
         steps = rows[name][0][0]
         wall = statistics.median(r[1] for r in rows[name])
         cpu = statistics.median(r[2] for r in rows[name])
         per100 = 10000 / steps
+        speed[name] = 100.0 / (wall * per100)
         print(f'{label:34s} {steps / wall:9.0f} {wall * per100:13.3f} {cpu * per100:12.3f} '
               f'{100.0 / (wall * per100):12.1f}')
     ratio = statistics.median(b[1] / b[0] / (k[1] / k[0])
                               for k, b in zip(rows['kernel'], rows['baseline']))
     print(f'baseline / kernel wall time per step (paired median): {ratio:.1f}x')
+    rep.add(report.Target(
+        'scenario.fig6_in_process', 'Fig. 6 scenario in process (100 s at 100 Hz, 5 RK4 '
+        f'sub-steps, recorded), median of {runs} runs', speed['kernel'], 'x real time',
+        baseline=speed['baseline'], baseline_what='numpy model + Python RK4',
+        rule='>= 100', source='bench_scenario.py; issue 2',
+        details={'baseline_over_kernel_wall_per_step': ratio}))
+    if args.quick:
+        return rep.finish()
     print()
     print('memory (tracemalloc peak of the Python heap during one run, plots recorded):')
     for duration in (100.0, 400.0):
@@ -74,7 +95,8 @@ def main():
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         print(f'  {duration:5.0f} s run: peak {peak / 1e6:6.2f} MB')
+    return rep.finish()
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -12,7 +12,10 @@
    just before the (non-blocking, ~10 us) write syscall of the whole frame, so a reader that
    wins the race is still measured; both ends read CLOCK_MONOTONIC in the bench process.
 
-Run: .venv/bin/python bench/bench_sensor_link.py [--samples N] [--skip-latency]
+The two targets go to bench/report.py's table, judged against the COBS-only baseline and the
+ROS-only baseline; the exit status is 1 when one fails.
+
+Run: .venv/bin/python bench/bench_sensor_link.py [--samples N] [--skip-latency] [--quick]
 """
 import argparse
 import math
@@ -30,6 +33,8 @@ from testbed_drivers.emulators.virtual_mcu import VirtualMcu
 from testbed_drivers.sensor_link import messages as m
 from testbed_drivers.sensor_link.cobs import cobs_decode
 from testbed_drivers.sensor_link.parser import FrameParser
+
+import report
 
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 101))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -84,7 +89,11 @@ def bench_parsing(n_samples=10000):
     print(f'  baseline split + cobs_decode + decode_frame: {base2:11,.0f} frames/s')
     print(f'  FrameParser.feed, 4 KiB chunks (full checks): {rate:10,.0f} frames/s '
           f'(target >= 50,000; {rate / base1:.2f} x the COBS-only baseline)')
-    return rate
+    return report.Target(
+        'sensor_link.parsing', f'FrameParser.feed, 4 KiB chunks, {n_frames} IMU + encoder '
+        'frames, best of 5', rate, 'frames/s', baseline=base1,
+        baseline_what='split + cobs_decode only', rule='>= 50000',
+        source='bench_sensor_link.py', details={'split_cobs_decode_frame_per_s': base2})
 
 
 def percentiles(lat_ns):
@@ -253,27 +262,44 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--samples', type=int, default=2000, help='latency samples (200 Hz)')
     ap.add_argument('--skip-latency', action='store_true')
+    ap.add_argument('--quick', action='store_true', help='300 latency samples')
     args = ap.parse_args()
+    if args.quick:
+        args.samples = min(args.samples, 300)
+    rep = report.Report(__file__, quick=args.quick)
     print(f'CPU count {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}')
-    bench_parsing()
+    rep.add(bench_parsing())
     if args.skip_latency:
-        return
+        return rep.finish()
+    report.need('serial', 'pyserial (the raw pty baseline)', report.pip('pyserial==3.5'))
     print(f'Latency, {args.samples} frames at 200 Hz (ms):')
     raw = bench_raw_pty(args.samples)
     p50, p99, mx = percentiles(raw)
     print(f'  baseline raw pty read (select + read + parse, same process): p50 {p50:.3f}  '
           f'p99 {p99:.3f}  max {mx:.3f}  (n={len(raw)})')
+    raw_p99 = p99
     base = bench_ros_baseline(args.samples)
+    base_p99 = float('nan')
     if base:
-        p50, p99, mx = percentiles(base)
+        p50, base_p99, mx = percentiles(base)
         print(f'  baseline ROS only (Python JointState publisher process -> subscriber): '
-              f'p50 {p50:.3f}  p99 {p99:.3f}  max {mx:.3f}  (n={len(base)})')
+              f'p50 {p50:.3f}  p99 {base_p99:.3f}  max {mx:.3f}  (n={len(base)})')
     ros = bench_ros(args.samples)
+    p50 = p99 = float('nan')
     if ros:
         p50, p99, mx = percentiles(ros)
         print(f'  pty last byte -> driver process -> wheels/state subscriber: p50 {p50:.3f}  '
               f'p99 {p99:.3f}  max {mx:.3f}  (n={len(ros)}, target p99 <= 1 ms)')
+    rep.add(report.Target(
+        'sensor_link.latency', f'pty last byte -> driver process -> wheels/state subscriber, '
+        f'p99 of {args.samples} frames at 200 Hz', float(p99), 'ms', baseline=float(base_p99),
+        baseline_what='ROS only, no serial',
+        rule='<= 1', source='bench_sensor_link.py',
+        note='' if ros else 'the driver did not start streaming within 30 s',
+        details={'p50_ms': float(p50), 'raw_pty_p99_ms': float(raw_p99),
+                 'samples': len(ros), 'baseline_samples': len(base)}))
+    return rep.finish()
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -3,7 +3,9 @@
 The driver runs as ``python -m testbed_drivers.nodes.sabertooth_driver`` in a child process
 (inheriting the isolated ROS domain from test/conftest.py); the virtual Sabertooth runs in a
 thread of this process; a peer node here publishes commands and reads /diagnostics.
-Every wait polls with a deadline (robust on a loaded 2-core machine).
+Every wait polls with a generous deadline for something to happen; the timing checks read the
+emulator's own records (the packets it acted on and its output events, stamped on its clock) and
+count the driver's packets, never the test's wall clock, so a slow machine cannot fail them.
 """
 import pathlib
 import signal
@@ -55,7 +57,8 @@ class Peer:
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
-        self.command = None
+        self._cmd_lock = threading.Lock()
+        self._command = None
         self._spin = threading.Thread(target=self._spin_loop, daemon=True)
         self._spin.start()
         self._pubt = threading.Thread(target=self._pub_loop, daemon=True)
@@ -71,11 +74,23 @@ class Peer:
         while not self._stop.is_set() and self.ctx.ok():
             self.executor.spin_once(timeout_sec=0.05)
 
+    @property
+    def command(self):
+        return self._command
+
+    @command.setter
+    def command(self, cmd):
+        # Under the publishing lock: once this returns, the old command is never published
+        # again (however late the publisher thread is scheduled), so the order of commands the
+        # driver receives is the order the test set them in.
+        with self._cmd_lock:
+            self._command = cmd
+
     def _pub_loop(self):
         while not self._stop.wait(0.02):       # 50 Hz stream while self.command is set
-            cmd = self.command
-            if cmd is not None:
-                self.publish(cmd)
+            with self._cmd_lock:
+                if self._command is not None:
+                    self.publish(self._command)
 
     def publish(self, data):
         self.cmd_pub.publish(self.Float64MultiArray(data=[float(x) for x in data]))
@@ -124,6 +139,21 @@ def near(emu, expected, tol=0.05):
 
 
 EXPECTED = {(128, 1): 3.0, (128, 2): -4.0, (129, 1): 5.0}
+ADDRESSES = (128, 129)
+DRIVER_RATE_HZ = 100.0   # config/sabertooth.yaml rate_hz: 3 motor packets per period
+
+
+def packets_since(emu, t0):
+    """Packets the emulator acted on at or after ``t0`` (its clock)."""
+    return [pk for t, pk in emu.packets() if t >= t0]
+
+
+def diag_where(peer, t0, predicate):
+    """The first /diagnostics values received at or after ``t0`` satisfying ``predicate``."""
+    for d in peer.diag_since(t0):
+        if predicate(d):
+            return d
+    return None
 
 
 def test_missing_device_stream_diagnostics_pull_cable_and_reconnect(peer, link):
@@ -143,16 +173,19 @@ def test_missing_device_stream_diagnostics_pull_cable_and_reconnect(peer, link):
         peer.command = [3.0, -4.0, 5.0]
         assert wait_for(lambda: near(emu, EXPECTED), 10.0), emu.voltages()
         t0 = time.monotonic()
-        assert wait_for(lambda: any(d[1] == 0 and d[3].get('battery_v_128') == '24.0'
-                                    for d in peer.diag_since(t0)), 10.0), peer.last_diag()
-        d = peer.last_diag()[3]
+
+        def streaming_ok(d):
+            return d[1] == 0 and d[3].get('battery_v_128') == '24.0'
+        assert wait_for(lambda: diag_where(peer, t0, streaming_ok), 10.0), peer.last_diag()
+        d = diag_where(peer, t0, streaming_ok)[3]
         assert d['link'] == 'up' and int(d['packets_sent']) > 0
-        assert float(d['last_command_age_s']) < 1.0
+        # fresh: younger than the driver's command_timeout_s (5 s here), i.e. being applied
+        assert float(d['last_command_age_s']) < 5.0
         for key in ('battery_v_129', 'current_a_128_m1', 'temperature_c_129_m1', 'serial_errors'):
             assert key in d
-        # 3. A bad message (wrong length) -> 0 V and counted.
+        # 3. A bad message (wrong length) -> 0 V and counted. The stream is stopped first (the
+        # setter waits for an in-flight publish), so the bad message is the driver's last one.
         peer.command = None
-        time.sleep(0.1)             # let the 50 Hz publisher loop notice
         peer.publish([1.0, 2.0])
         assert wait_for(lambda: zeros(emu), 5.0)
         t0 = time.monotonic()
@@ -168,14 +201,14 @@ def test_missing_device_stream_diagnostics_pull_cable_and_reconnect(peer, link):
         t0 = time.monotonic()
         assert wait_for(lambda: any(x[1] == 2 and x[3]['link'] == 'down'
                                     for x in peer.diag_since(t0)), 10.0)
-        # 5. Port returns: reconnect, re-arm the timeout, stream ZERO (no stale resume).
-        n_before = len(emu.packets())
+        # 5. Port returns: reconnect, re-arm the timeout, stream ZERO (no stale resume: the
+        # last command before the pull is younger than command_timeout_s). Counted in the
+        # driver's own periods: 3 motor packets each; 70 periods = 0.7 s of its stream.
+        t_restore = emu.clock()
         emu.restore_cable()
-        assert wait_for(lambda: len(emu.packets()) > n_before + 60, 10.0)   # >= 0.2 s stream
-        t_reconnected = time.monotonic()
-        assert wait_for(lambda: time.monotonic() - t_reconnected > 0.5, 1.0)
+        assert wait_for(lambda: len(packets_since(emu, t_restore)) > 3 * 70, 20.0)
         assert zeros(emu)
-        sets = [pk for _t, pk in emu.packets()[n_before:] if pk.kind == 'set']
+        sets = [pk for pk in packets_since(emu, t_restore) if pk.kind == 'set']
         assert sets and sets[0].subtype == 0x40                     # timeout first
         assert all(pk.value == 0 for pk in sets if pk.subtype == 0)  # only zeros since
         t0 = time.monotonic()
@@ -209,16 +242,23 @@ def test_sigkill_stops_wheels_within_emulated_timeout(peer, link):
     try:
         peer.command = [3.0, -4.0, 5.0]
         assert wait_for(lambda: near(emu, EXPECTED), STARTUP_S), drv.output
-        drv.proc.kill()
-        t_kill = time.monotonic()
+        # the driver armed the Sabertooth's own serial timeout (Set TIMEOUT 200 ms)
+        assert all(emu.core.timeout_s[a] == pytest.approx(0.2) for a in ADDRESSES)
+        drv.proc.kill()                                    # SIGKILL: no chance to send zero
         drv.wait(10)
-        assert wait_for(lambda: zeros(emu), 5.0)
-        assert time.monotonic() - t_kill < 0.2 + 1.0       # generous on a loaded machine
-        last_rx = max(t for t, pk in emu.packets() if pk.kind == 'set')
-        stops = [e for e in emu.events() if e[4] == 'timeout']
-        assert len(stops) == 4
-        for t, _a, _c, _v, _src in stops:                  # emulator's own clock
-            assert 0.2 - 1e-9 <= t - last_rx <= 0.2 + 0.02     # float sums of the clock
+        assert wait_for(lambda: zeros(emu), 10.0)
+        # The emulator's record, on its clock: after the last packet to an address, each of
+        # its channels stopped once, by the timeout, exactly serial_timeout_s later. (A stall
+        # of the driver before the kill may have timed out and restarted a channel earlier:
+        # only the stops after the last packet count.)
+        for addr in ADDRESSES:
+            last_rx = max(t for t, pk in emu.packets()
+                          if pk.address == addr and pk.kind in ('set', 'legacy'))
+            stops = [e for e in emu.events() if e[1] == addr and e[0] > last_rx]
+            assert sorted((c, v, src) for _t, _a, c, v, src in stops) == [
+                (1, 0, 'timeout'), (2, 0, 'timeout')], stops
+            for t, *_rest in stops:
+                assert t - last_rx == pytest.approx(0.2, abs=1e-6)   # float sum of the clock
     finally:
         peer.command = None
         drv.kill()
@@ -236,7 +276,7 @@ def test_signal_sends_zero_before_exit(peer, link, sig):
         drv.proc.send_signal(sig)
         rc = drv.wait(20)
         assert rc == 0, drv.output
-        assert wait_for(lambda: zeros(emu), 2.0)
+        assert wait_for(lambda: zeros(emu), 10.0)
         assert not any(e[4] == 'timeout' for e in emu.events())
         last = {}
         for t, a, c, v, src in emu.events():

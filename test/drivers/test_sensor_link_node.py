@@ -6,7 +6,9 @@ ROS domain of test/conftest.py. The virtual MCU streams 200 Hz samples from a th
 process; a subscriber node here checks imu/data_raw, imu/mag, wheels/state and /diagnostics.
 Every published value is checked against the set of values the emulator was given (within
 quantisation), so a corrupted frame or an encoder spike that got through would fail the test.
-All waits poll with deadlines (robust on a loaded 2-core machine).
+All waits poll with generous deadlines for something to happen; what the tests assert is read
+from the messages themselves (values, MCU-derived stamps, the driver's counters) and from the
+emulator's sample count, never from the test's wall clock, so a slow machine cannot fail them.
 """
 import ast
 import math
@@ -69,6 +71,7 @@ class Stream(threading.Thread):
         self.spiked_counts = set()
         self.running = True
         self.samples = 0
+        self.wobble = 0.0    # > 0: gyro x alternates +-wobble from sample to sample
 
     def set(self, **kw):
         with self.lock:
@@ -76,10 +79,22 @@ class Stream(threading.Thread):
                 setattr(self, k, v)
                 getattr(self, 'sent_' + k).add(v)
 
+    def set_wobble(self, amplitude):
+        """Shake the platform (gyro x = +-amplitude on alternate samples; 0 stops)."""
+        with self.lock:
+            self.wobble = amplitude
+            self.sent_gyro.update({(amplitude, 0.0, 0.0), (-amplitude, 0.0, 0.0)})
+
     def spike(self):
+        """Spike the next encoder frame; return the sample count it goes out after."""
         with self.lock:
             self.mcu.spike_next_encoder(100.0)
             self._spike_pending = True
+            return self.samples
+
+    def wait_samples(self, n, timeout_s=10.0):
+        """Wait until the emulator has sent ``n`` samples in all."""
+        return wait_for(lambda: self.samples >= n, timeout_s)
 
     def run(self):
         t0 = time.monotonic()
@@ -94,7 +109,8 @@ class Stream(threading.Thread):
                 if self._spike_pending:
                     self.spiked_counts.add(tuple(c * 100 for c in counts))
                     self._spike_pending = False
-                self.mcu.send_sample(t, self.gyro, self.accel, self.mag, angles)
+                gyro = (self.wobble * (-1) ** i, 0.0, 0.0) if self.wobble else self.gyro
+                self.mcu.send_sample(t, gyro, self.accel, self.mag, angles)
                 self.samples += 1
             i += 1
             delay = t0 + i * 0.005 - time.monotonic()
@@ -146,6 +162,15 @@ class Listener:
     def since(self, store, t):
         with self.lock:
             return [msg for (rx, msg) in store if rx >= t]
+
+    def after(self, store, n):
+        """Messages of ``store`` received after the first ``n``."""
+        with self.lock:
+            return [msg for (_rx, msg) in store[n:]]
+
+    def count(self, store):
+        with self.lock:
+            return len(store)
 
     def last_diag(self, after=0.0):
         """Return (level, message, values) of the newest sensor_link status after ``after``."""
@@ -239,15 +264,24 @@ def test_values_match_emulator_input(rig):
     expected_bias = rotation_matrix(GYRO_AXES, 'g') @ np.array(CHIP_BIAS)
     assert bias == pytest.approx(expected_bias, abs=GYRO_TOL)
 
-    stream.set(gyro=(0.1, -0.05, 0.02), accel=(0.5, -0.3, 9.7), mag=(1.5e-5, -2.5e-5, 3e-5))
-    t_set = time.monotonic() + 0.1
-    assert wait_for(lambda: len(listener.since(listener.imu, t_set)) > 40
-                    and len(listener.since(listener.mag, t_set)) > 40
-                    and len(listener.since(listener.wheels, t_set)) > 40, 10.0)
-    imu = listener.since(listener.imu, t_set)[-1]
+    n_imu, n_mag, n_wheels = (listener.count(s) for s in (listener.imu, listener.mag,
+                                                          listener.wheels))
+    gyro, accel, mag_t = (0.1, -0.05, 0.02), (0.5, -0.3, 9.7), (1.5e-5, -2.5e-5, 3e-5)
+    stream.set(gyro=gyro, accel=accel, mag=mag_t)
+
+    def new_values_arrived():
+        # the newest message of each topic, however long the way through the driver took
+        imus, mags = listener.after(listener.imu, n_imu), listener.after(listener.mag, n_mag)
+        if not imus or not mags or len(listener.after(listener.wheels, n_wheels)) < 5:
+            return False
+        av, f = imus[-1].angular_velocity, mags[-1].magnetic_field
+        return (_close_to_any((av.x, av.y, av.z), [gyro], GYRO_TOL)
+                and _close_to_any((f.x, f.y, f.z), [mag_t], MAG_TOL))
+    assert wait_for(new_values_arrived, 10.0), listener.after(listener.imu, n_imu)[-1:]
+    imu = listener.after(listener.imu, n_imu)[-1]
     av, la = imu.angular_velocity, imu.linear_acceleration
-    assert (av.x, av.y, av.z) == pytest.approx((0.1, -0.05, 0.02), abs=GYRO_TOL)
-    assert (la.x, la.y, la.z) == pytest.approx((0.5, -0.3, 9.7), abs=ACCEL_TOL)
+    assert (av.x, av.y, av.z) == pytest.approx(gyro, abs=GYRO_TOL)
+    assert (la.x, la.y, la.z) == pytest.approx(accel, abs=ACCEL_TOL)
     assert imu.header.frame_id == 'imu_link'
     assert imu.orientation_covariance[0] == -1.0
     gyro_var = Gy80Config().gyro_variance_rad2_s2()[0]
@@ -255,16 +289,21 @@ def test_values_match_emulator_input(rig):
     assert imu.angular_velocity_covariance[4] == pytest.approx(gyro_var)
     assert imu.linear_acceleration_covariance[8] == pytest.approx(
         Gy80Config().accel_variance_m2_s4()[2])
-    mag = listener.since(listener.mag, t_set)[-1]
+    mag = listener.after(listener.mag, n_mag)[-1]
     f = mag.magnetic_field
-    assert (f.x, f.y, f.z) == pytest.approx((1.5e-5, -2.5e-5, 3e-5), abs=MAG_TOL)
-    js = listener.since(listener.wheels, t_set)[-1]
+    assert (f.x, f.y, f.z) == pytest.approx(mag_t, abs=MAG_TOL)
+    js = listener.after(listener.wheels, n_wheels)[-1]
     assert list(js.name) == ['wheel_x', 'wheel_y', 'wheel_z']
     assert list(js.velocity) == pytest.approx(WHEEL_SPEEDS, abs=2 * 2 * math.pi / CPR / 0.02)
-    # Stamps follow the MCU sample times: 5 ms apart, not the host's read jitter.
+    # Stamps follow the MCU sample times, 5 ms apart, not the host's read times (jitter, and
+    # one time for all the frames of a read): each step is a whole number >= 1 of MCU periods
+    # (best-effort delivery to this listener may skip messages on a loaded machine). Median:
+    # the clock sync may legitimately move its offset at a rare new minimum latency.
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-              for m in listener.since(listener.imu, t_set)]
-    assert float(np.median(np.diff(stamps))) == pytest.approx(0.005, abs=2e-4)
+              for m in listener.since(listener.imu, 0)[-200:]]
+    steps = np.diff(stamps)
+    periods = np.maximum(1, np.round(steps / 0.005))
+    assert float(np.median(np.abs(steps - 0.005 * periods))) <= 2e-4, steps
     check_all_published_values_were_sent(listener, stream)
 
 
@@ -278,7 +317,11 @@ def test_corrupted_frames_counted_and_dropped(rig):
     for _ in range(5):
         with stream.lock:
             mcu.corrupt_next(6)
-        time.sleep(0.1)
+            n = stream.samples
+        # 6 corrupted frames, then good ones: at 2 frames per sample, wait 5 samples (in the
+        # emulator's sample count, not in seconds) so each burst ends in its own resync
+        assert stream.wait_samples(n + 5)
+    n_imu = listener.count(listener.imu)
     stream.set(gyro=(-0.2, 0.1, 0.0))
 
     def counted():
@@ -290,7 +333,13 @@ def test_corrupted_frames_counted_and_dropped(rig):
         return errors - errors_before >= 25 and int(d[2]['resyncs']) > int(before['resyncs'])
 
     assert wait_for(counted, 10.0), listener.last_diag()
-    assert wait_for(lambda: len(listener.since(listener.imu, time.monotonic() - 0.2)) > 10, 5.0)
+
+    def streaming_again():
+        # imu/data_raw carries the value set after the corruption: the stream resumed
+        return sum(_close_to_any((m.angular_velocity.x, m.angular_velocity.y,
+                                  m.angular_velocity.z), [(-0.2, 0.1, 0.0)], GYRO_TOL)
+                   for m in listener.after(listener.imu, n_imu)) >= 20
+    assert wait_for(streaming_again, 10.0)
     check_all_published_values_were_sent(listener, stream)
 
 
@@ -299,8 +348,9 @@ def test_encoder_spike_never_reaches_wheels_state(rig):
     before = int(listener.last_diag()[2]['encoder_spikes_rejected'])
     t0 = time.monotonic()
     for _ in range(5):
-        stream.spike()
-        time.sleep(0.05)
+        n = stream.spike()
+        # one spiked sample, then two true ones before the next spike (emulator samples)
+        assert stream.wait_samples(n + 3)
     assert wait_for(lambda: int(listener.last_diag(after=t0)[2]['encoder_spikes_rejected'])
                     >= before + 5 if listener.last_diag(after=t0) else False, 10.0)
     k = CPR / (2 * math.pi)
@@ -315,10 +365,15 @@ def test_pulled_cable_reports_error_and_reconnects(rig):
     with stream.lock:
         mcu.pull_cable()
     t_pull = time.monotonic()
-    assert wait_for(lambda: (listener.last_diag(after=t_pull + 0.05) or (0,))[0] == 2, 10.0)
-    level, message, values = listener.last_diag(after=t_pull + 0.05)
-    assert values['link_state'] == 'disconnected', (message, values)
-    time.sleep(0.5)
+
+    def disconnected():
+        d = listener.last_diag(after=t_pull)
+        return d is not None and d[2]['link_state'] == 'disconnected' and d
+    # (a report can also say 'no valid frame' before the driver notices the pull: wait for
+    # the disconnected state, which must be an ERROR)
+    assert wait_for(disconnected, 10.0), listener.last_diag()
+    level, message, values = disconnected()
+    assert level == 2 and 'disconnected' in message, (message, values)
     with stream.lock:
         mcu.plug_cable(reboot=True)
     t_plug = time.monotonic()
@@ -342,26 +397,26 @@ def test_calibrate_gyro_service(rig):
     from std_srvs.srv import Trigger
     client = listener.node.create_client(Trigger, f'{NS}/imu/calibrate_gyro')
     assert client.wait_for_service(timeout_sec=10.0)
-    # Moving platform: refused, bias kept.
-    stream.set(gyro=(0.0, 0.0, 0.0))
-    stop = threading.Event()
 
-    def wobble():
-        i = 0
-        while not stop.is_set():
-            stream.set(gyro=(0.05 * (-1) ** i, 0.0, 0.0))
-            i += 1
-            time.sleep(0.02)
+    def newest_gyro_x_is(values, n):
+        imus = listener.after(listener.imu, n)
+        return len(imus) >= 2 and all(
+            any(abs(m.angular_velocity.x - v) <= GYRO_TOL for v in values) for m in imus[-2:])
 
-    w = threading.Thread(target=wobble, daemon=True)
-    w.start()
+    # Moving platform: refused, bias kept. The shaking is in the emulator's samples (every
+    # sample alternates), and the request goes out only once the driver publishes it, so the
+    # whole calibration window (samples after the request) is shaken, however slow the host.
+    n = listener.count(listener.imu)
+    stream.set_wobble(0.05)
+    assert wait_for(lambda: newest_gyro_x_is((0.05, -0.05), n), 10.0)
     future = client.call_async(Trigger.Request())
     assert wait_for(future.done, 10.0)
-    stop.set()
-    w.join(1.0)
     assert not future.result().success and 'moving' in future.result().message
+    # At rest again: requested once the driver publishes rest samples, so the window is at rest.
+    n = listener.count(listener.imu)
+    stream.set_wobble(0.0)
     stream.set(gyro=(0.0, 0.0, 0.0))
-    time.sleep(0.1)
+    assert wait_for(lambda: newest_gyro_x_is((0.0,), n), 10.0)
     future = client.call_async(Trigger.Request())
     assert wait_for(future.done, 10.0)
     assert future.result().success, future.result().message

@@ -1,6 +1,22 @@
 """The ``plant:=emulated`` graph for the tests: graph.graph_nodes('emulated') started as
 processes (as ``testbed-launch`` does), optional per-node overrides, and a monitor that joins
-the ground truth with the controller's reference by time."""
+the ground truth with the controller's reference by time.
+
+Real-time scheduling: the lab PC runs the control chain with real-time priorities (the
+controller's own ``realtime_priority``, SCHED_FIFO 50 for its control thread); a shared test
+machine with CPU-bound neighbours would otherwise starve the emulated hardware, the drivers and
+the estimator of the CPU for tens of milliseconds at a time, which no real Sabertooth or sensor
+board suffers. So, where the OS allows it (root or CAP_SYS_NICE), every thread of every node
+process is put under SCHED_FIFO right after the process starts (:data:`REALTIME_PRIORITIES`,
+20-40, below the controller's 50; threads the node itself made real-time keep their priority,
+threads started later inherit it and are swept up again by :meth:`EmulatedGraph.check_alive`),
+as on a lab PC configured for real time. If that is refused, the graph runs with normal
+scheduling and a note is printed. Not covered: the kernel moves pty bytes in kworker
+threads (normal scheduling), so CPU-bound neighbours still delay the serial data (measured
+on the shared 2-core machine: up to 1.6 s for 20 bytes between two SCHED_FIFO 45 ends).
+Linux's real-time throttling (``/proc/sys/kernel/sched_rt_runtime_us``, 95 % by default)
+still leaves the rest of the machine some CPU.
+"""
 import bisect
 import math
 import os
@@ -15,12 +31,25 @@ from testbed_bringup.graph_params import write_params_file
 from attitude_control.nodes.conversions import stamp_to_s as stamp_s
 from testbed_bringup.processes import NodeProcess
 
+#: SCHED_FIFO priority of each node process (all its threads): the emulated hardware first (it
+#: stands for boards that never stall), then the sensor path, the estimator, the command path;
+#: all below the controller's own 50 for its control thread (config/controller.yaml). (A run
+#: with every node but the bridge at 38 failed as this ladder did: the order is not proven.)
+REALTIME_PRIORITIES = {'emulated_hardware': 40, 'sensor_link_driver': 38, 'estimator': 36,
+                       'sabertooth_driver': 34, 'attitude_controller': 30}
+#: SCHED_FIFO priority of the test's probe threads (:func:`realtime_probe_threads`)
+PROBE_PRIORITY = 10
+_RT_POLICIES = (getattr(os, 'SCHED_FIFO', -1), getattr(os, 'SCHED_RR', -1))
+
 
 class EmulatedGraph:
     """The node processes of one emulated graph; logs in ``workdir``."""
 
-    def __init__(self, overrides=None, skip=(), workdir=None, namespace=None):
+    def __init__(self, overrides=None, skip=(), workdir=None, namespace=None, realtime=True):
         self.workdir = workdir or tempfile.mkdtemp(prefix='testbed_hil_')
+        # real-time scheduling of the node processes (module docstring); None once refused
+        self.realtime = {} if realtime and hasattr(os, 'sched_setscheduler') else None
+        self.realtime_note = ''
         # optional namespace (the nodes' parameter files name bare nodes, so it needs
         # namespaced keys there); the tests rely on the private domain of test/conftest.py
         self.namespace = namespace or ''
@@ -45,16 +74,84 @@ class EmulatedGraph:
                                        ros_args=(['-r', f'__ns:=/{self.namespace}']
                                                  if self.namespace else []),
                                        log_path=os.path.join(self.workdir, f'{name}.log'))
+        if self.realtime is not None:
+            self.realtime[name] = set()
+            self._make_realtime(name)
         return self.procs[name]
 
+    def _make_realtime(self, name):
+        """SCHED_FIFO for the threads of ``name`` not yet seen (those already real-time, such
+        as the controller's control thread, keep their own priority)."""
+        pid, seen = self.procs[name].proc.pid, self.realtime[name]
+        try:
+            tids = [int(t) for t in os.listdir(f'/proc/{pid}/task')]
+        except OSError:
+            return                      # exited (check_alive names it) or no /proc
+        for tid in tids:
+            if tid in seen:
+                continue
+            try:
+                if os.sched_getscheduler(tid) not in _RT_POLICIES:
+                    os.sched_setscheduler(tid, os.SCHED_FIFO,
+                                          os.sched_param(REALTIME_PRIORITIES.get(name, 20)))
+            except (ProcessLookupError, FileNotFoundError):
+                continue                # the thread ended meanwhile
+            except OSError as exc:      # PermissionError without CAP_SYS_NICE / rtprio
+                self.realtime = None
+                self.realtime_note = (f'SCHED_FIFO refused ({type(exc).__name__}: {exc}): the '
+                                      f'graph runs with normal scheduling')
+                print(f'\nnote: {self.realtime_note}')
+                return
+            seen.add(tid)
+
+    def sweep_realtime(self):
+        """Put threads started since the last sweep under SCHED_FIFO (no-op if refused)."""
+        for name in list(self.realtime or ()):
+            if self.realtime is not None and self.procs[name].alive():
+                self._make_realtime(name)
+
     def check_alive(self):
-        """AssertionError naming a node that exited, with its log tail."""
+        """AssertionError naming a node that exited, with its log tail (and a real-time
+        sweep of threads started since the last call)."""
         for name, p in self.procs.items():
             assert p.alive(), f'{name} exited ({p.proc.returncode}):\n{p.log_tail(40)}'
+        self.sweep_realtime()
 
     def stop(self):
         """Stop every node (SIGINT, then SIGKILL); returns {name: exit code}."""
         return {name: p.stop() for name, p in self.procs.items()}
+
+
+def realtime_probe_threads(priority=PROBE_PRIORITY, enabled=True):
+    """SCHED_FIFO ``priority`` for this process's threads but the main one (the probe's spin
+    thread, the DDS threads); returns a callable that puts them back to normal scheduling.
+
+    The probe is the measurement (the lab's recorder): starved by CPU-bound neighbours it
+    receives a tenth of the samples and the test measures nothing. Below every node of the
+    graph, so it never takes the CPU from the loop. The main thread (which starts the node
+    processes, and later tests' processes) keeps normal scheduling. A refusal is ignored;
+    ``enabled`` False changes nothing.
+    """
+    changed = []
+    if not enabled or not hasattr(os, 'sched_setscheduler'):
+        return lambda: None
+    for tid in (int(t) for t in os.listdir(f'/proc/{os.getpid()}/task')):
+        if tid == os.getpid():
+            continue
+        try:
+            if os.sched_getscheduler(tid) not in _RT_POLICIES:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+                changed.append(tid)
+        except OSError:
+            continue
+
+    def restore():
+        for tid in changed:
+            try:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass                    # the thread ended
+    return restore
 
 
 class TruthSeries:

@@ -29,6 +29,10 @@ PARAMETERS = {
     'realtime_priority': (0, 'SCHED_FIFO priority (1-98) of the node thread that runs the '
                           'control step; 0: normal scheduling. Needs CAP_SYS_NICE or an rtprio '
                           'limit (limits.conf); if refused: a warning, normal scheduling', None),
+    'keep_all_outputs': (False, 'lockstep runs: publish wheels/voltage_cmd, the reference and '
+                         'the telemetry reliable keep-all, so a reader that falls behind holds '
+                         'the loop back instead of losing a period; false: keep last 10 (a '
+                         'slow reader loses samples, the loop never waits for it)', None),
     'controller.type': ('adaptive_sliding', 'law: smc, smc_disturbance, adaptive_sliding, pd',
                         None),
     'controller.lambda_per_s': (1.0, 'sliding-surface slope lambda (q_A = [-lambda,0,0,0]), 1/s',
@@ -69,7 +73,7 @@ PARAMETERS = {
     'trajectory.t_start_s': (0.0, 'slew start time, s', (0.0, 1e9)),
     'trajectory.duration_s': (20.0, 'slew duration, s', POSITIVE),
 }
-READ_ONLY = {'control_rate_hz', 'imu_frame_ids', 'realtime_priority'}
+READ_ONLY = {'control_rate_hz', 'imu_frame_ids', 'realtime_priority', 'keep_all_outputs'}
 
 
 def _euler(v):

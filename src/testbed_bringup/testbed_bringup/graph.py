@@ -56,11 +56,14 @@ def graph_nodes(plant='sim', estimator=False, time_mode='realtime', config=None)
         plant_node = NodeSpec('sim_plant', 'plant', 'sim_plant', [f('sim_plant.yaml')],
                               {'time_mode': time_mode,
                                'sensors.publish_imu_data': not estimator})
-        controller.params.update(use_sim_time=True, auto_arm=True)
+        # lockstep: every per-period topic reliable keep-all, so no reader loses a period
+        lockstep = time_mode == 'lockstep'
+        controller.params.update(use_sim_time=True, auto_arm=True, keep_all_outputs=lockstep)
         nodes = [plant_node, controller]
         if estimator:
             nodes.append(NodeSpec('attitude_control', 'estimator', 'estimator',
-                                  [f('estimator.yaml')], {'use_sim_time': True}))
+                                  [f('estimator.yaml')],
+                                  {'use_sim_time': True, 'keep_all_outputs': lockstep}))
         return nodes
     if plant == 'hardware':
         controller.params['controller.e_max_V'] = driver_voltage_limit([f('sabertooth.yaml')])

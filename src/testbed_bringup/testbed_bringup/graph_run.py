@@ -13,7 +13,7 @@ from .graph import config_dir
 from .graph_params import controller_params, plant_params, write_params_file
 from .processes import NodeProcess
 from .runner import RunResult
-from .tick_join import TickJoiner
+from .tick_join import FIELD_TOPICS, TickJoiner
 
 
 class GraphError(RuntimeError):
@@ -23,38 +23,69 @@ class GraphError(RuntimeError):
 class Monitor(TickJoiner):
     """Subscribes to ground truth, reference, voltages and wheel states; joins them by stamp."""
 
-    def __init__(self, node, scenario, record=True):
+    def __init__(self, node, scenario, record=True, lockstep=True):
         from nav_msgs.msg import Odometry
         from geometry_msgs.msg import Vector3Stamped
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
         from trajectory_msgs.msg import MultiDOFJointTrajectory
         from attitude_control.nodes import topics
         super().__init__(scenario.simulation.period_s, scenario.simulation.transient_s,
                          scenario.plant.e_max, record)
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         self.sc = scenario
-        deep_rel = QoSProfile(depth=2000, history=HistoryPolicy.KEEP_LAST,
-                              reliability=ReliabilityPolicy.RELIABLE)
-        deep_be = QoSProfile(depth=2000, history=HistoryPolicy.KEEP_LAST,
-                             reliability=ReliabilityPolicy.BEST_EFFORT)
-        self._open_truth = lambda: node.create_subscription(   # the plant's start signal
-            Odometry, topics.GROUND_TRUTH, self.on_truth, deep_rel, raw=True)
+        self.node = node
+        self.lockstep = lockstep
+        self.received = {}           # topic -> messages taken (the recorder is checked on it)
+        if lockstep:
+            # Reliable keep-all readers of reliable keep-all writers (the nodes' lockstep QoS):
+            # a monitor that falls behind holds the loop back rather than losing a period, and
+            # a period waits for its wheel state too.
+            self.required += ('Omega',)
+            rel = be = topics.LOCKSTEP_QOS
+        else:       # a real-time plant (paced by the wall clock): deep readers, sensors BE
+            rel = QoSProfile(depth=2000, history=HistoryPolicy.KEEP_LAST,
+                             reliability=ReliabilityPolicy.RELIABLE)
+            be = QoSProfile(depth=2000, history=HistoryPolicy.KEEP_LAST,
+                            reliability=ReliabilityPolicy.BEST_EFFORT)
+
+        def sub(msg_type, topic, callback, qos=rel):
+            self.received[topic] = 0
+
+            def counted(raw):
+                self.received[topic] += 1
+                callback(raw)
+            # raw: the joiner reads the fields it needs from the CDR (tick_join's docstring)
+            return node.create_subscription(msg_type, topic, counted, qos, raw=True)
+        self._open_truth = lambda: sub(   # the plant's start signal
+            Odometry, topics.GROUND_TRUTH, self.on_truth)
         self._sub_truth = None
-        # raw: the joiner reads the fields it needs from the CDR (tick_join's docstring)
-        self._sub_ref = node.create_subscription(MultiDOFJointTrajectory, topics.REFERENCE,
-                                                 self.on_ref, deep_rel, raw=True)
-        self._sub_volt = node.create_subscription(Vector3Stamped, topics.VOLTAGE_TELEMETRY,
-                                                  self.vector_into('e_a'), deep_rel, raw=True)
-        node.create_subscription(JointState, topics.WHEELS_STATE, self.on_wheels, deep_be,
-                                 raw=True)
+        self._sub_ref = sub(MultiDOFJointTrajectory, topics.REFERENCE, self.on_ref)
+        self._sub_volt = sub(Vector3Stamped, topics.VOLTAGE_TELEMETRY, self.vector_into('e_a'))
+        sub(JointState, topics.WHEELS_STATE, self.on_wheels, be)
         if record:      # only the plots need these
-            node.create_subscription(Vector3Stamped, topics.SLIDING, self.vector_into('s'),
-                                     deep_rel, raw=True)
-            node.create_subscription(Float64MultiArray, topics.INERTIA_ESTIMATE, self.on_J,
-                                     deep_rel, raw=True)
-            node.create_subscription(Vector3Stamped, topics.DISTURBANCE_ESTIMATE, self.on_tau,
-                                     deep_rel, raw=True)
+            sub(Vector3Stamped, topics.SLIDING, self.vector_into('s'))
+            sub(Float64MultiArray, topics.INERTIA_ESTIMATE, self.on_J)
+            sub(Vector3Stamped, topics.DISTURBANCE_ESTIMATE, self.on_tau)
+
+    def check_lost(self):
+        """Raise GraphError naming the periods the monitor lost, what each lacked, and the QoS
+        the topics' publishers offered (a keep-last writer drops what a slow reader has not
+        acknowledged)."""
+        if not self.lost or not self.lockstep:      # real time: best-effort sensors may drop
+            return
+        offered = []
+        for field in sorted({f for _, missing in self.lost for f in missing}):
+            topic = FIELD_TOPICS.get(field, field).split(' ')[0]
+            for info in self.node.get_publishers_info_by_topic(topic):
+                q = info.qos_profile
+                offered.append(f'{topic} from {info.node_name}: {q.history.name.lower()}'
+                               f'{"" if q.history.name == "KEEP_ALL" else f" {q.depth}"}, '
+                               f'{q.reliability.name.lower()}')
+        raise GraphError(f'the monitor lost {self.skipped} period(s) and the wheel state of '
+                         f'{self.wheels_lost}: {self.lost_text()}. Publishers: '
+                         f'{"; ".join(offered) or "none left"}. In lockstep every per-period '
+                         f'topic must be reliable keep-all (topics.LOCKSTEP_QOS)')
 
     def open_gate(self):
         """Subscribe to the ground truth. The plant waits for this subscriber before it
@@ -105,8 +136,10 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     workdir = workdir or tempfile.mkdtemp(prefix='testbed_graph_')
     os.makedirs(workdir, exist_ok=True)
     cparams = controller_params(scenario)
-    cparams.update(controller_overrides or {})
     pparams = plant_params(scenario, noise=noise, seed=seed)
+    lockstep = dict(pparams, **(plant_overrides or {}))['time_mode'] == 'lockstep'
+    cparams['keep_all_outputs'] = lockstep       # lockstep: no reader loses a period
+    cparams.update(controller_overrides or {})
     # the monitor (and a recorder) must not miss t0: the plant waits for the monitor's
     # ground-truth reader, which the monitor opens last (Monitor.open_gate)
     pparams['lockstep.wait_for_subscribers'] = topics.GROUND_TRUTH
@@ -125,7 +158,7 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
     executor = make_executor()
     batched = isinstance(executor, LeanExecutor)     # it drains every subscription per spin
     executor.add_node(node)
-    monitor = Monitor(node, scenario, record=record)
+    monitor = Monitor(node, scenario, record=record, lockstep=lockstep)
     recorder = None
     procs = []
     duration = scenario.simulation.duration_s
@@ -134,7 +167,8 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
         if estimator:
             procs.append(NodeProcess('attitude_control', 'estimator',
                                      [os.path.join(config_dir(), 'estimator.yaml')],
-                                     params={'use_sim_time': 'true'},
+                                     params={'use_sim_time': 'true',
+                                             'keep_all_outputs': str(lockstep).lower()},
                                      log_path=os.path.join(workdir, 'estimator.log')))
         procs.append(NodeProcess('attitude_control', 'controller', [cfile],
                                  params={'use_sim_time': 'true'},
@@ -158,7 +192,14 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
         if bag_path is not None:       # its readers join the monitor's, before the gate opens
             from .nodes.bag_recorder import BagRecorder
             recorder = BagRecorder(node, bag_path, topics=bag_topics, storage=bag_storage,
-                                   custom_data=bag_custom_data(scenario, cparams, noise, seed))
+                                   custom_data=bag_custom_data(scenario, cparams, noise, seed),
+                                   lossless=lockstep)
+            # matched to the controller's writers before t0, as the monitor's readers are
+            while not recorder.matched([topics.REFERENCE, topics.VOLTAGE_TELEMETRY]):
+                executor.spin_once(timeout_sec=0.05)
+                if time.monotonic() > deadline:
+                    raise GraphError("the recorder did not match the controller's topics "
+                                     f'(logs in {workdir})')
         monitor.open_gate()
         if estimator:
             # the estimator and the controller had the monitor's wait to match each other
@@ -173,6 +214,7 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
                 executor.spin_once(timeout_sec=0.0)
             else:      # rclpy's executor runs one callback per spin_once
                 executor.spin_once(timeout_sec=0.05)
+            monitor.check_lost()
             now = time.monotonic()
             if (monitor.t_latest, monitor.next_k) > last_t:     # new data, or a tick joined
                 last_t, last_change = (monitor.t_latest, monitor.next_k), now
@@ -191,6 +233,7 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
                       f'{rtf:.1f}x real time', file=sys.stderr, flush=True)
         for _ in range(20):                       # the last ticks' messages
             executor.spin_once(timeout_sec=0.01)
+        monitor.check_lost()
     finally:
         codes = {p.name: p.stop() for p in procs}
         if recorder is not None:
@@ -199,6 +242,16 @@ def run_graph(scenario, workdir=None, noise=False, seed=0, record=True, progress
             recorder.close()
         executor.remove_node(node)
         node.destroy_node()
+    if recorder is not None and lockstep:
+        # every message the monitor took is in the bag too (the same readers' QoS)
+        from .bags.contract import resolve
+        got = {t: recorder.counts.get(resolve(t), 0) for t in monitor.received
+               if resolve(t) in recorder.topics}
+        short = {t: (n, monitor.received[t]) for t, n in got.items()
+                 if n < monitor.received[t]}
+        if short:
+            raise GraphError('the recorder lost messages: ' + '; '.join(
+                f'{t}: {got} of the {n} the monitor took' for t, (got, n) in short.items()))
     wall = time.perf_counter() - t_wall0
     result = RunResult(scenario.name, monitor.metrics.result(),
                        monitor.rec.arrays() if monitor.rec else {}, wall,

@@ -23,6 +23,10 @@ from .runner import CHANNELS
 
 
 _REQUIRED = ('q', 'q_d', 'e_a')    # wheels/state is best effort: a lost one leaves Omega NaN
+#: The topic each field of a period comes from (for the message naming a lost period).
+FIELD_TOPICS = {'q': 'attitude/ground_truth (or imu/data)', 'q_d': 'attitude/reference',
+                'e_a': 'controller/voltage', 's': 'controller/sliding_surface',
+                'Omega': 'wheels/state'}
 
 
 @dataclass
@@ -53,6 +57,7 @@ class TickJoiner:
         self.seen = {}
         self.skipped = 0
         self.wheels_lost = 0
+        self.lost = []             # (period k, the fields that never came), in order
         self.next_k = 0
         self.t_latest = -1.0
         self.wall_first = self.wall_last = None     # perf_counter at the first, last truth
@@ -133,6 +138,20 @@ class TickJoiner:
         missing = [f for f in self.required if getattr(tick, f) is None]
         return f'period {self.next_k} lacks {", ".join(missing) or "nothing"}'
 
+    def _skip(self, missing):
+        if len(self.lost) < 100:                  # the first ones name the problem
+            self.lost.append((self.next_k, missing))
+        self.skipped += 1
+        self.next_k += 1
+
+    def lost_text(self, limit=3):
+        """The first lost periods, what each lacked and from which topic (for an error)."""
+        parts = [f'period {k} (t = {k * self.period:.6g} s) lacks '
+                 + ', '.join(f'{f} from {FIELD_TOPICS.get(f, f)}' for f in missing)
+                 for k, missing in self.lost[:limit]]
+        more = len(self.lost) - limit
+        return '; '.join(parts) + (f'; and {more} more' if more > 0 else '')
+
     def _flush(self):
         """Feed complete ticks to the metrics, in order.
 
@@ -147,16 +166,14 @@ class TickJoiner:
                 # every required topic has delivered a later one
                 if self.pending and all(self.seen.get(f, -1) > self.next_k
                                         for f in self.required):
-                    self.skipped += 1
-                    self.next_k += 1
+                    self._skip(list(self.required))
                     continue
                 return
             missing = [f for f in self.required if getattr(tick, f) is None]
             if missing:
                 if all(self.seen.get(f, -1) > self.next_k for f in missing):
                     del self.pending[self.next_k]
-                    self.skipped += 1
-                    self.next_k += 1
+                    self._skip(missing)
                     continue
                 return
             del self.pending[self.next_k]
@@ -168,6 +185,8 @@ class TickJoiner:
             self.metrics.add(t, err, angle, tick.e_a, Omega)
             if tick.Omega is None:
                 self.wheels_lost += 1
+                if len(self.lost) < 100:
+                    self.lost.append((self.next_k - 1, ['Omega']))
             if self.rec is not None:
                 self.rec.add(t=t, q=tick.q, q_d=tick.q_d, euler_err=err, omega=tick.omega,
                              Omega=Omega, e_a=tick.e_a,

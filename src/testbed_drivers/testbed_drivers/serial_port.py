@@ -9,7 +9,10 @@
 * reconnect with exponential back-off: call :meth:`SerialPort.ensure_open` periodically (e.g.
   from a timer); it reopens only when the back-off delay has elapsed;
 * :attr:`SerialPort.open_count` increases on every successful open, so a caller can detect a
-  reconnect and re-initialise the device (and refuse to resume stale commands).
+  reconnect and re-initialise the device (and refuse to resume stale commands);
+* writes judge the device, not the scheduler (:meth:`SerialPort.write`): a write fails only if
+  bytes are still unwritten after the time the wire needs for them plus a margin, so a process
+  that is descheduled in the middle of a write (a loaded PC) does not count as a lost link.
 
 Example::
 
@@ -19,10 +22,12 @@ Example::
         port.write(b'...')
     diagnostics_values = port.stats()
 
-Times are in seconds from ``clock`` (default ``time.monotonic``).
+Times are in seconds from ``clock`` (default ``time.monotonic``); the write deadline is always
+on ``time.monotonic`` (an injected test clock need not advance while a write waits).
 """
 import errno
 import os
+import select
 import time
 
 import serial
@@ -31,12 +36,18 @@ import serial
 class SerialPort:
     """A pyserial port that never raises on I/O errors and reconnects with back-off.
 
+    Write fault time: a device that has stopped reading (its input buffer full, the kernel's
+    buffer of the line full) makes :meth:`write` return False -- a link fault, the port is
+    closed -- at most ``len(data) * 10 / baud + write_timeout_s`` after the call (0.05 s plus
+    under 1 ms for a Sabertooth packet at 115200 bit/s), plus whatever the scheduler adds.
+    A device that is gone (EIO, a pulled cable) fails the write at once.
+
     Args:
         port: device path (e.g. ``/dev/testbed_sabertooth``).
         baud: baud rate in bit/s.
         backoff_initial_s: first delay between failed open attempts, seconds.
         backoff_max_s: upper bound of the doubling delay, seconds.
-        write_timeout_s: longest a write may block before it counts as an error, seconds.
+        write_timeout_s: margin of a write over its wire time, seconds (see :meth:`write`).
         exclusive: open with an exclusive lock (default True).
         clock: monotonic time source returning seconds.
         serial_factory: callable building the pyserial object (for tests).
@@ -130,9 +141,56 @@ class SerialPort:
         return data
 
     def write(self, data):
-        """Write all of ``data``; return True on success, False (port closed) on error."""
+        """Write all of ``data``; return True on success, False (port closed) on error.
+
+        The bytes go out with ``os.write`` on the port's non-blocking descriptor. Only while
+        some remain unwritten (the line's buffer is full) does the call wait for the device to
+        take more, until a deadline of ``len(data) * 10 / baud + write_timeout_s`` on the
+        monotonic clock; it fails if bytes are still unwritten after one last attempt past that
+        deadline. So a complete write never fails, and a process that was descheduled for
+        longer than the deadline (while the device went on reading) finds room on its next
+        attempt and succeeds, whereas a device that stopped reading still has none. (pyserial's
+        own write checks its timeout on the wall clock even after every byte was written, so a
+        stall of the writer there looked like a lost link.)
+        """
         if self._ser is None:
             return False
+        fileno = getattr(self._ser, 'fileno', None)
+        if fileno is None:
+            return self._write_via_pyserial(data)   # a port object without a descriptor
+        try:
+            fd = fileno()
+        except (serial.SerialException, OSError, ValueError) as exc:
+            self._fail('write', exc)
+            return False
+        view = memoryview(bytes(data))
+        deadline = time.monotonic() + len(view) * 10.0 / self.baud + self.write_timeout_s
+        done = 0
+        while True:
+            try:
+                done += _write_some(fd, view[done:])
+            except OSError as exc:
+                self._fail('write', exc)
+                return False
+            if done >= len(view):
+                break
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                # checked only after a write attempt: a stall of this process past the
+                # deadline gets that attempt before the device is blamed
+                self._fail('write', f'device not reading: {len(view) - done} of {len(view)} '
+                                    f'bytes unwritten after {self.write_timeout_s:g} s beyond '
+                                    f'their wire time')
+                return False
+            try:
+                _wait_writable(fd, left)
+            except (OSError, ValueError) as exc:
+                self._fail('write', exc)
+                return False
+        self.bytes_written += len(view)
+        return True
+
+    def _write_via_pyserial(self, data):
         try:
             n = self._ser.write(data)
         except (serial.SerialException, OSError) as exc:
@@ -177,6 +235,19 @@ class SerialPort:
             'bytes_read': self.bytes_read,
             'last_error': self.last_error,
         }
+
+
+def _write_some(fd, data):
+    """Bytes of ``data`` the non-blocking ``fd`` took now (0 if its buffer is full)."""
+    try:
+        return os.write(fd, data)
+    except (BlockingIOError, InterruptedError):
+        return 0
+
+
+def _wait_writable(fd, timeout_s):
+    """Block up to ``timeout_s`` seconds until ``fd`` can take bytes (a hook for tests)."""
+    select.select([], [fd], [], timeout_s)
 
 
 def device_exists(path):

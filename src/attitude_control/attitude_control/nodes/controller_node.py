@@ -13,8 +13,11 @@ Timing:
   time**: when imu/data and wheels/state stamped with the same new instant have both arrived.
   That makes a lockstep run deterministic: the plant advances one period per command, and the
   controller sends exactly one command per period. A timer on the simulated clock sends 0 V if
-  the inputs go stale. Before its first step, a re-sent state (same stamp) makes it re-send the
-  last command, so a command lost during discovery does not stall the loop.
+  the inputs go stale. Before its second step, a re-sent state (same stamp) arriving at least
+  ``RESEND_AFTER_S`` after the first command makes it re-send that command, so a command lost
+  during discovery does not stall the loop (and one merely in flight is not sent twice).
+  With ``keep_all_outputs`` the command, the reference and the telemetry are reliable
+  keep-all: a reader that falls behind holds the loop back instead of losing a period.
 
 Run: ``controller --ros-args --params-file config/controller.yaml`` (or
 ``python -m attitude_control.nodes.controller_node``).
@@ -45,6 +48,21 @@ from .executor import fire_on_time
 from .runner import run_node, set_realtime_priority
 
 
+#: Lockstep start: the plant re-sends its t0 state (every 0.5 s) until a command arrives. A
+#: re-sent t0 that arrives sooner than this after the first command (a first step slowed by
+#: loading the law kernel, a loaded machine) crossed that command in flight: answering it
+#: would give the plant two commands for one period, and it would step twice. Only an older
+#: command can have been lost (reliable delivery on a matched writer takes milliseconds), s.
+RESEND_AFTER_S = 1.0
+#: Lockstep start: how long the first step waits for readers the graph lists but that have not
+#: matched this node's writers (QoS-incompatible readers never do), s.
+MATCH_WAIT_S = 5.0
+
+
+def _send_now(pub, msg):
+    pub.publish(msg)
+
+
 def _range(lo, hi):
     return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
 
@@ -67,13 +85,21 @@ class ControllerNode(Node):
         self.sim = self.get_parameter('use_sim_time').value
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.last_cmd = None
+        self._last_cmd_wall = None
         self._warned = {}
+        # keep_all_outputs (lockstep runs): no reader of the per-period topics loses one; a
+        # reader that falls behind holds the loop back (topics.publish_held)
+        keep_all = self.keep_all = values['keep_all_outputs']
+        self._send = topics.publish_held if keep_all else _send_now
+        self._match_wait_since = None
+        self._deferred_t = None
         self.pub_cmd = self.create_publisher(Float64MultiArray, topics.VOLTAGE_CMD,
-                                             topics.COMMAND_QOS)
+                                             topics.LOCKSTEP_QOS if keep_all
+                                             else topics.COMMAND_QOS)
         self.out = conv.Outgoing()          # the per-period messages, serialized
         # Telemetry publishers without rclpy's default QoS-event handlers: each handler is one
         # more entity the executor re-adds to its wait set on every callback (~10 us each).
-        q = topics.TELEMETRY_QOS
+        q = topics.LOCKSTEP_QOS if keep_all else topics.TELEMETRY_QOS
 
         def pub(msg_type, topic, qos=q):
             return self.create_publisher(
@@ -85,8 +111,11 @@ class ControllerNode(Node):
         self.pub_J = pub(Float64MultiArray, topics.INERTIA_ESTIMATE)
         self.pub_tau = pub(Vector3Stamped, topics.DISTURBANCE_ESTIMATE)
         self.pub_volt = pub(Vector3Stamped, topics.VOLTAGE_TELEMETRY)
-        self.pub_status = pub(DiagnosticStatus, topics.CONTROLLER_STATUS)
+        self.pub_status = pub(DiagnosticStatus, topics.CONTROLLER_STATUS,
+                              topics.TELEMETRY_QOS)
         self.pub_diag = pub(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.per_period_pubs = (self.pub_cmd, self.pub_ref, self.pub_s, self.pub_err, self.pub_J,
+                                self.pub_tau, self.pub_volt)
         # raw: the inputs are read from their CDR (cdr_fields), as the bag replay reads them
         self.create_subscription(Imu, topics.IMU_DATA, self.on_imu, topics.SENSOR_QOS, raw=True)
         self.create_subscription(JointState, topics.WHEELS_STATE, self.on_wheels,
@@ -95,6 +124,8 @@ class ControllerNode(Node):
         self.create_service(SetBool, topics.ARM_SERVICE, self.on_arm)
         self.create_service(Trigger, topics.RESET_ESTIMATES_SERVICE, self.on_reset)
         self.create_service(Trigger, topics.RESTART_TRAJECTORY_SERVICE, self.on_restart)
+        if self.sim and keep_all:
+            self._match_timer = self.create_timer(0.01, self._on_match_timer, clock=self.steady)
         if self.sim:     # staleness watchdog on the ROS (simulated) clock
             self.create_timer(max(self.period, 0.5 * values['input_timeout_s']),
                               self.on_sim_timer)
@@ -200,10 +231,43 @@ class ControllerNode(Node):
         if not self.sim:
             return
         action, t = self.inputs.sim_action()
+        if action == 'step' and self.inputs.last_tick is None and not self._writers_matched():
+            self._deferred_t = t    # stepped by _on_match_timer once the readers are matched
+            return
         if action == 'step':
             self.control_step(t)
-        elif action == 'resend' and self.last_cmd:
+        elif action == 'resend' and self.last_cmd and \
+                time.monotonic() - self._last_cmd_wall >= RESEND_AFTER_S:
             self.publish_command(self.last_cmd)         # the plant re-sent: command was lost
+
+    def _on_match_timer(self):
+        """keep_all_outputs: run a first step deferred until the readers were matched."""
+        if self.inputs.last_tick is not None:
+            self._match_timer.cancel()
+        elif self._deferred_t is not None and self._writers_matched():
+            t, self._deferred_t = self._deferred_t, None
+            self.control_step(t)
+
+    def _writers_matched(self):
+        """keep_all_outputs (lockstep): before the first step, every reader the graph lists on
+        the command and telemetry topics is matched to this node's writer, or a volatile writer
+        would never send it the first period. A reader that cannot match (incompatible QoS) is
+        waited for at most ``MATCH_WAIT_S``, then named in a warning."""
+        if not self.keep_all:
+            return True
+        unmatched = [p.topic_name for p in self.per_period_pubs
+                     if p.get_subscription_count() < self.count_subscribers(p.topic_name)]
+        if not unmatched:
+            return True
+        now = time.monotonic()
+        if self._match_wait_since is None:
+            self._match_wait_since = now
+        if now - self._match_wait_since < MATCH_WAIT_S:
+            return False
+        self.get_logger().warning(f'starting with unmatched readers on {", ".join(unmatched)} '
+                                  f'(incompatible QoS?): they may miss the first periods',
+                                  throttle_duration_sec=10.0)
+        return True
 
     def on_sim_timer(self):
         t = self.control_now()
@@ -223,16 +287,17 @@ class ControllerNode(Node):
         if self.runtime.ticks % self.telemetry_decimation == 1 % self.telemetry_decimation:
             # (each message is built only when someone listens: ~25 us saved per topic)
             t_traj = t - (self.runtime.t_traj0 or t)
+            send = self._send
             if self.pub_ref.get_subscription_count():
-                self.pub_ref.publish(self.out.reference(stamp, t_traj, r.reference))
+                send(self.pub_ref, self.out.reference(stamp, t_traj, r.reference))
             for pub, field in ((self.pub_volt, 'e_a'), (self.pub_s, 's'),
                                (self.pub_err, 'euler_error'), (self.pub_tau, 'tau_hat')):
                 if pub.get_subscription_count():          # (euler_error is computed on read)
                     value = getattr(r, field)
                     if value is not None:
-                        pub.publish(self.out.vector3_stamped(stamp, value))
+                        send(pub, self.out.vector3_stamped(stamp, value))
             if r.J_hat is not None and self.pub_J.get_subscription_count():
-                self.pub_J.publish(self.out.inertia_estimate(r.J_hat))
+                send(self.pub_J, self.out.inertia_estimate(r.J_hat))
         if self.runtime.ticks % self.status_decimation == 1 or r.state != self._last_state:
             self.pub_status.publish(self._status(r))
         if r.state != self._last_state:
@@ -246,7 +311,8 @@ class ControllerNode(Node):
 
     def publish_command(self, e_a):
         self.last_cmd = list(e_a)
-        self.pub_cmd.publish(self.out.voltage_command(self.last_cmd))
+        self._last_cmd_wall = time.monotonic()
+        self._send(self.pub_cmd, self.out.voltage_command(self.last_cmd))
 
     # --- status -----------------------------------------------------------------------
     def _status(self, r=None):

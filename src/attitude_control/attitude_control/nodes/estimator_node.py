@@ -35,6 +35,7 @@ from sensor_msgs.msg import Imu, MagneticField
 from attitude_control import quaternion as qa
 from attitude_control.estimation.mekf import MEKF, MekfParams, REJECTION_KEYS
 from . import conversions as conv
+from . import topics
 from .runner import run_node
 
 DEG = math.pi / 180.0
@@ -86,6 +87,9 @@ PARAMETERS = {
     'max_gap_s': (0.5, 'longer gaps between samples re-initialise the attitude by TRIAD, s',
                   _fr(0.001, 100.0)),
     'diagnostics_period_s': (1.0, 'period of /diagnostics, s', _fr(0.05, 60.0)),
+    'keep_all_outputs': (False, 'lockstep runs: publish imu/data reliable keep-all, so the '
+                         'controller never loses a period; a reader that falls behind holds '
+                         'the loop back; false: sensor-data QoS', {}),
     'input_timeout_s': (1.0, 'no imu/data_raw for this long: diagnostics ERROR, s',
                         _fr(0.01, 600.0)),
 }
@@ -128,7 +132,10 @@ class EstimatorNode(Node):
         self.pending_mag = []          # (stamp_s, (x, y, z)) waiting for a later IMU stamp
         self.counts = dict(imu_received=0, mag_received=0, published=0, mag_queue_overflow=0)
         self.last_input_wall = None
-        self.pub = self.create_publisher(Imu, 'imu/data', qos_profile_sensor_data)
+        keep_all = g['keep_all_outputs']
+        self.pub = self.create_publisher(Imu, 'imu/data', topics.LOCKSTEP_QOS if keep_all
+                                         else qos_profile_sensor_data)
+        self._send = topics.publish_held if keep_all else (lambda pub, msg: pub.publish(msg))
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Imu, 'imu/data_raw', self.on_imu, qos_profile_sensor_data)
         self.create_subscription(MagneticField, 'imu/mag', self.on_mag, qos_profile_sensor_data)
@@ -186,7 +193,7 @@ class EstimatorNode(Node):
         out.angular_velocity_covariance = [float(v) for v in (cov_in + f.P[3:, 3:]).ravel()]
         out.linear_acceleration = raw.linear_acceleration
         out.linear_acceleration_covariance = raw.linear_acceleration_covariance
-        self.pub.publish(out)
+        self._send(self.pub, out)
         self.counts['published'] += 1
 
     # ------------------------------------------------------------------ diagnostics

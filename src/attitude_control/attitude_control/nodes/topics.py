@@ -1,6 +1,9 @@
 """The topic contract in code: names (relative, so a namespace can hold a second testbed), QoS
 profiles and units. docs/interfaces.md is the prose version; both nodes and tests import these.
 """
+import time
+
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)
 
@@ -46,3 +49,47 @@ ESTOP_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 TELEMETRY_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.VOLATILE)
+#: Lockstep runs: every per-period topic reliable and keep-all, written and read. A reader that
+#: falls behind fills the writer's history (Fast DDS holds 5000 samples) and then holds the
+#: writer back (:func:`publish_held`) instead of losing a period: back-pressure, not loss.
+LOCKSTEP_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+
+class BackPressureTimeout(RuntimeError):
+    """A keep-all writer could not hand a sample over for longer than its give-up time."""
+
+
+def publish_held(pub, msg, give_up_s=60.0):
+    """Publish ``msg`` on a :data:`LOCKSTEP_QOS` publisher, waiting while a reader is behind.
+
+    Fast DDS refuses a keep-all write once the writer's history is full of samples a reliable
+    reader has not acknowledged: it blocks for its max_blocking_time (100 ms), then fails, and
+    rclpy raises RCLError 'cannot publish data'. That is a slow reader, not an error: try
+    again until it catches up. After ``give_up_s`` of refusals raise
+    :class:`BackPressureTimeout` naming the topic (a reader that is stuck, not slow). Any
+    other error (e.g. a context already shut down) is raised at once.
+    """
+    try:
+        pub.publish(msg)
+        return
+    except _rclpy.RCLError as exc:
+        if _HISTORY_FULL not in str(exc):
+            raise
+    deadline = time.monotonic() + give_up_s
+    while True:
+        time.sleep(0.001)
+        try:
+            pub.publish(msg)
+            return
+        except _rclpy.RCLError as exc:
+            if _HISTORY_FULL not in str(exc):
+                raise
+            if time.monotonic() > deadline:
+                raise BackPressureTimeout(
+                    f'{pub.topic_name}: its {pub.get_subscription_count()} reader(s) took no '
+                    f'sample for {give_up_s:g} s (keep-all history full)') from None
+
+
+_HISTORY_FULL = 'cannot publish data'     # rmw_fastrtps' message for a refused write

@@ -86,15 +86,22 @@ class PlantNode(Node):
         sens = self.rt.sensors
         self.msgs = conv.Outgoing(sens.orientation_var, sens.imu_data_gyro_var, sens.gyro_var,
                                   sens.accel_var, sens.mag_var)
-        self.pub_raw = self.create_publisher(Imu, topics.IMU_RAW, topics.SENSOR_QOS)
-        self.pub_mag = self.create_publisher(MagneticField, topics.IMU_MAG, topics.SENSOR_QOS)
-        self.pub_wheels = self.create_publisher(JointState, topics.WHEELS_STATE,
-                                                topics.SENSOR_QOS)
-        self.pub_imu_data = (self.create_publisher(Imu, topics.IMU_DATA, topics.SENSOR_QOS)
+        # Lockstep: every per-period topic reliable keep-all (topics.LOCKSTEP_QOS), so no
+        # reader (controller, estimator, monitor, recorder) loses a period; a reader that falls
+        # behind holds the plant back (topics.publish_held). Best-effort readers still match.
+        lockstep = cfg.time_mode == 'lockstep'
+        sensor_qos = topics.LOCKSTEP_QOS if lockstep else topics.SENSOR_QOS
+        self._send = topics.publish_held if lockstep else type(self)._send_now
+        self.pub_raw = self.create_publisher(Imu, topics.IMU_RAW, sensor_qos)
+        self.pub_mag = self.create_publisher(MagneticField, topics.IMU_MAG, sensor_qos)
+        self.pub_wheels = self.create_publisher(JointState, topics.WHEELS_STATE, sensor_qos)
+        self.pub_imu_data = (self.create_publisher(Imu, topics.IMU_DATA, sensor_qos)
                              if cfg.publish_imu_data else None)
-        self.pub_truth = self.create_publisher(Odometry, topics.GROUND_TRUTH,
-                                               topics.TELEMETRY_QOS)
-        self.pub_clock = (self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
+        self.pub_truth = self.create_publisher(
+            Odometry, topics.GROUND_TRUTH, topics.LOCKSTEP_QOS if lockstep else
+            topics.TELEMETRY_QOS)
+        self.pub_clock = (self.create_publisher(ClockMsg, '/clock', topics.LOCKSTEP_QOS
+                                                if lockstep else CLOCK_QOS)
                           if cfg.publish_clock else None)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.sub_cmd = self.create_subscription(Float64MultiArray, topics.VOLTAGE_CMD,
@@ -194,7 +201,18 @@ class PlantNode(Node):
         extra = all(self._has_subscriber(t) for t in self.cfg.wait_for_subscribers)
         # the command reader's matched count, not the graph's: a command sent before this
         # reader matched the controller's writer would be lost
-        return sensors_read and extra and self.sub_cmd.get_publisher_count() >= 1
+        return (sensors_read and extra and self.sub_cmd.get_publisher_count() >= 1
+                and self._writers_matched())
+
+    def _writers_matched(self):
+        """Lockstep: every reader the graph lists on the plant's topics is matched to the plant's
+        writer (the graph learns of a reader before the writer has matched it, and a volatile
+        writer never sends a sample published before the match: t0 would be lost to it)."""
+        if self.cfg.time_mode != 'lockstep':
+            return True
+        return all(pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
+                   for pub in (self.pub_truth, self.pub_wheels, self.pub_raw, self.pub_mag,
+                               self.pub_clock, self.pub_imu_data) if pub is not None)
 
     def _has_subscriber(self, topic):
         """A subscriber is matched on ``topic``: for the plant's own topics the DataWriter's
@@ -233,27 +251,32 @@ class PlantNode(Node):
         lockstep period): wheels/state and imu/data, or the raw IMU samples when an estimator
         makes imu/data; ground truth and /clock last."""
         msgs = self.msgs          # serialized messages (conversions.Outgoing)
+        send = self._send
         wheels = msgs.joint_state(snap.stamp_ns, snap.wheel_position_rad,
                                   snap.wheel_velocity_rad_s)
         if self.pub_imu_data is not None and snap.imu_data is not None:
             imu = msgs.imu_data(snap.stamp_ns, snap.imu_data)
-            self.pub_wheels.publish(wheels)      # both built first: they leave back to back
-            self.pub_imu_data.publish(imu)
+            send(self.pub_wheels, wheels)      # both built first: they leave back to back
+            send(self.pub_imu_data, imu)
             wheels = None
         # (the raw topics are only built when someone listens: ~0.1 ms per period otherwise)
         raw_heard = self.pub_raw.get_subscription_count() > 0
         mag_heard = self.pub_mag.get_subscription_count() > 0
         for stamp_ns, sample in snap.imu_raw:
             if raw_heard:
-                self.pub_raw.publish(msgs.imu_raw(stamp_ns, sample))
+                send(self.pub_raw, msgs.imu_raw(stamp_ns, sample))
             if sample.mag_new and mag_heard:
-                self.pub_mag.publish(msgs.magnetic_field(stamp_ns, sample))
+                send(self.pub_mag, msgs.magnetic_field(stamp_ns, sample))
         if wheels is not None:
-            self.pub_wheels.publish(wheels)
-        self.pub_truth.publish(msgs.ground_truth(snap.stamp_ns, snap.q, snap.omega))
+            send(self.pub_wheels, wheels)
+        send(self.pub_truth, msgs.ground_truth(snap.stamp_ns, snap.q, snap.omega))
         if self.pub_clock is not None:
-            self.pub_clock.publish(msgs.clock(snap.stamp_ns))
+            send(self.pub_clock, msgs.clock(snap.stamp_ns))
         self._stamp_ns = snap.stamp_ns
+
+    @staticmethod
+    def _send_now(pub, msg):
+        pub.publish(msg)
 
     def _publish_diagnostics(self):
         level, text, values = self.rt.status(time.monotonic())

@@ -26,9 +26,14 @@ def message_class(msgtype):
     return getattr(importlib.import_module(f'{pkg}.msg'), name)
 
 
-def rclpy_qos(v, depth=None):
-    """rclpy QoSProfile of :class:`~testbed_bringup.bags.qos.QosValues`."""
+def rclpy_qos(v, depth=None, lossless=False):
+    """rclpy QoSProfile of :class:`~testbed_bringup.bags.qos.QosValues`; ``lossless``: reliable
+    keep-all (a lockstep graph's writers are all reliable keep-all)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    if lossless:
+        return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy[v.durability.upper()])
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth or v.depth,
                       reliability=ReliabilityPolicy[v.reliability.upper()],
                       durability=DurabilityPolicy[v.durability.upper()])
@@ -41,17 +46,24 @@ class BagRecorder:
         storage: 'mcap' or 'sqlite3'. custom_data: str -> str for metadata.yaml.
         namespace: resolves the contract's relative names (default: root).
         depth: subscription queue depth (deep, so a burst is not lost).
+        lossless: subscribe reliable keep-all, so a recorder that falls behind holds keep-all
+            writers back instead of losing samples (lockstep graphs, where every writer is
+            reliable keep-all; a best-effort writer would not match).
     """
 
     def __init__(self, node, path, topics=None, storage='mcap', custom_data=None, namespace='',
-                 depth=1000):
+                 depth=1000, lossless=False):
         self.node = node
         self.writer = BagWriter(path, storage=storage, custom_data=custom_data)
         self.path = self.writer.path
         self.depth = depth
+        self.lossless = lossless
+        self.namespace = namespace
+        self.counts = {}           # topic (resolved name) -> messages written
         known = {contract.resolve(n, namespace): spec for n, spec in contract.TOPICS.items()}
         names = ([contract.resolve(t, namespace) for t in topics] if topics
                  else sorted(known))
+        self.topics = set(names)   # what it was asked to record (resolved names)
         self.count = 0
         self.pending = []          # topics whose type is not known yet
         self._subs = {}
@@ -65,7 +77,7 @@ class BagRecorder:
             self._discover()
 
     def _subscribe(self, topic, msgtype, expected_qos):
-        qos = rclpy_qos(expected_qos, self.depth)
+        qos = rclpy_qos(expected_qos, self.depth, self.lossless)
         self._subs[topic] = self.node.create_subscription(
             message_class(msgtype), topic, self._callback(topic, msgtype, expected_qos), qos,
             raw=True)
@@ -98,7 +110,15 @@ class BagRecorder:
             t = info.get('received_timestamp') or self.node.get_clock().now().nanoseconds
             self.writer.write(topic, t, raw)
             self.count += 1
+            self.counts[topic] = self.counts.get(topic, 0) + 1
         return on_message
+
+    def matched(self, topics):
+        """Each of ``topics`` (contract names) that this recorder records is subscribed and
+        matched to a publisher."""
+        names = [contract.resolve(t, self.namespace) for t in topics]
+        subs = [self._subs.get(n) for n in names if n in self.topics]
+        return all(sub is not None and sub.get_publisher_count() >= 1 for sub in subs)
 
     def close(self):
         """Finish the bag (MCAP summary, metadata.yaml)."""
