@@ -71,25 +71,21 @@ def publish_held(pub, msg, give_up_s=60.0):
     :class:`BackPressureTimeout` naming the topic (a reader that is stuck, not slow). Any
     other error (e.g. a context already shut down) is raised at once.
     """
-    try:
-        pub.publish(msg)
-        return
-    except _rclpy.RCLError as exc:
-        if _HISTORY_FULL not in str(exc):
-            raise
-    deadline = time.monotonic() + give_up_s
+    deadline = None                     # set at the first refusal (the hot path: none)
     while True:
-        time.sleep(0.001)
         try:
             pub.publish(msg)
             return
         except _rclpy.RCLError as exc:
             if _HISTORY_FULL not in str(exc):
                 raise
-            if time.monotonic() > deadline:
+            now = time.monotonic()
+            deadline = deadline or now + give_up_s
+            if now > deadline:
                 raise BackPressureTimeout(
                     f'{pub.topic_name}: its {pub.get_subscription_count()} reader(s) took no '
                     f'sample for {give_up_s:g} s (keep-all history full)') from None
+        time.sleep(0.001)
 
 
 _HISTORY_FULL = 'cannot publish data'     # rmw_fastrtps' message for a refused write
