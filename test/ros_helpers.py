@@ -173,7 +173,7 @@ class Probe:
         msgs = self.messages(topic)
         return msgs[-1][1] if msgs else None
 
-    def call(self, srv_type, name, request, timeout=10.0):
+    def call(self, srv_type, name, request, timeout=30.0):
         client = self.node.create_client(srv_type, name)
         wait_until(lambda: client.service_is_ready(), timeout, what=f'service {name}')
         fut = client.call_async(request)

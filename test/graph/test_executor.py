@@ -2,10 +2,13 @@
 
 A node spun by the LeanExecutor in a thread, talked to by a second node on rclpy's own
 executor in the test thread, in a private context: every message arrives once and in order,
-timers fire (a precise one never before its deadline), its services (its own and the
-parameter services) answer, a node with a client
+timers fire (at most once per period, a precise one never before its deadline), its services
+(its own and the parameter services) answer, a node with a client
 falls back to the standard path and still completes its future, and a context shutdown ends
 the spin.
+
+Timers are checked on their own deadlines, not on a rate, so a slow or busy machine cannot fail
+them; the rates and the jitter are measured by bench/bench_graph.py.
 """
 import threading
 import time
@@ -26,17 +29,40 @@ RELIABLE = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
 
 
+def timer_call(clock, timer):
+    """At a call of ``timer``: (now, lo, hi), ns on ``clock`` (the timer's clock type), where
+    the deadline this call set for the next one lies in [lo, hi]. rcl only tells the time left
+    until it, read here between two clock readings, so the bracket holds however the thread is
+    scheduled (a preemption in between only widens it)."""
+    now = clock.now().nanoseconds
+    left = timer.time_until_next_call()
+    after = clock.now().nanoseconds
+    return now, now + left, after + left
+
+
+def deadline_problems(calls, period_ns):
+    """What is wrong with the ``timer_call`` records of consecutive calls: a call before the
+    deadline the previous call set, or two calls for one period (rcl moves the deadline on by
+    whole periods at each call, skipping missed ones, so consecutive deadlines are at least one
+    period apart). Both are bounds from the timer's own deadlines: a slow machine, which only
+    delays calls and skips periods, cannot produce either."""
+    early = [(now, lo) for (_, lo, _), (now, _, _) in zip(calls, calls[1:]) if now < lo]
+    twice = [(lo, hi) for (_, lo, _), (_, _, hi) in zip(calls, calls[1:])
+             if hi - lo < period_ns]
+    return early, twice
+
+
 class Under:
-    """The node under the LeanExecutor: echoes Int64 + 1000, counts timer calls."""
+    """The node under the LeanExecutor: echoes Int64 + 1000, records its timer's calls."""
 
     def __init__(self, ctx):
         self.node = rclpy.create_node('lean_under_test', context=ctx)
         self.node.declare_parameter('answer', 42)
         self.pub = self.node.create_publisher(Int64, 'lean/out', RELIABLE)
         self.received = []
-        self.node.create_subscription(Int64, 'lean/in', self.on_in, RELIABLE)
-        self.ticks = 0
-        self.node.create_timer(0.01, self.on_tick)
+        self.sub = self.node.create_subscription(Int64, 'lean/in', self.on_in, RELIABLE)
+        self.calls = []                  # timer_call() of every call of the 100 Hz timer
+        self.timer = self.node.create_timer(0.01, self.on_tick)
         self.node.create_service(Trigger, 'lean/trigger', self.on_trigger)
 
     def on_in(self, msg):
@@ -44,7 +70,7 @@ class Under:
         self.pub.publish(Int64(data=msg.data + 1000))
 
     def on_tick(self):
-        self.ticks += 1
+        self.calls.append(timer_call(self.node.get_clock(), self.timer))
 
     def on_trigger(self, request, response):
         response.success, response.message = True, f'{len(self.received)} received'
@@ -77,7 +103,7 @@ def graph():
         yield under, peer, ex, errors
     finally:
         rclpy.try_shutdown(context=ctx)
-        thread.join(timeout=5.0)
+        thread.join(timeout=20.0)           # (generous: a loaded machine)
         assert not thread.is_alive(), 'the LeanExecutor spin did not end on shutdown'
         assert not errors, errors
         under.node.destroy_node()
@@ -101,14 +127,19 @@ def call(ex, client, request, timeout=20.0):
     return future.result()
 
 
+def matched(pub, sub):
+    """Both ends of a reliable topic have matched each other (a writer that has matched the
+    reader is not enough: the reader drops samples of a writer it has not matched yet)."""
+    return pub.get_subscription_count() >= 1 and sub.get_publisher_count() >= 1
+
+
 def test_every_message_once_in_order_and_echoed(graph):
     under, peer, ex, _ = graph
     echoes = []
-    peer.create_subscription(Int64, 'lean/out', lambda m: echoes.append(m.data), RELIABLE)
+    echo_sub = peer.create_subscription(Int64, 'lean/out', lambda m: echoes.append(m.data),
+                                        RELIABLE)
     pub = peer.create_publisher(Int64, 'lean/in', RELIABLE)
-    assert spin_until(ex, lambda: pub.get_subscription_count() >= 1 and
-                      peer.count_publishers('lean/out') >= 1)
-    spin_until(ex, lambda: False, timeout=0.5)            # let both matches settle
+    assert spin_until(ex, lambda: matched(pub, under.sub) and matched(under.pub, echo_sub))
     n = 500
     for k in range(n):
         pub.publish(Int64(data=k))
@@ -120,54 +151,59 @@ def test_every_message_once_in_order_and_echoed(graph):
 
 
 def test_timer_fires(graph):
-    """A 100 Hz timer keeps firing and is never run twice for one period (rcl skips missed
-    periods, so a stall of this machine can only lower the count)."""
+    """A 100 Hz timer keeps firing and is never run twice for one period, checked on the
+    deadlines rcl gives it, not on a rate (a stall of this machine only delays calls and skips
+    periods; 20 calls are waited for, however long they take)."""
     under, _, ex, _ = graph
-    t0, n0 = time.monotonic(), under.ticks
-    spin_until(ex, lambda: False, timeout=1.0)
-    elapsed = time.monotonic() - t0
-    n = under.ticks - n0
-    # behaviour, not speed: it fires, and never more often than its period allows (the
-    # +2: a call at each end of the window); how often it managed is the benchmark's
-    assert 1 <= n <= 100.0 * elapsed + 2, f'{n} calls of a 100 Hz timer in {elapsed:.2f} s'
+    n0 = len(under.calls)
+    assert spin_until(ex, lambda: len(under.calls) >= n0 + 20), f'{len(under.calls)} calls'
+    early, twice = deadline_problems(list(under.calls), under.timer.timer_period_ns)
+    assert not early, f'{len(early)} calls before their deadline (now, deadline): {early[:3]}'
+    assert not twice, f'{len(twice)} periods with two calls (deadline bracket): {twice[:3]}'
 
 
-def test_precise_timer_never_fires_early_and_keeps_its_rate(graph):
+def test_precise_timer_never_fires_early_and_keeps_firing(graph):
     """fire_on_time: the executor wakes before the deadline and busy-waits to it, so every
-    call comes at or after its deadline (the steady clock's reading, set by the call before),
-    at the timer's rate, while messages keep flowing; a cancelled timer stops."""
+    call comes at or after its deadline, at most once per period, and the timer keeps firing
+    while messages keep flowing; a cancelled timer stops. (Its rate and jitter: the benchmark,
+    bench/bench_graph.py section 2.)"""
     under, peer, ex, _ = graph
     steady = Clock(clock_type=ClockType.STEADY_TIME)
-    calls = []                                   # (now ns, the deadline this call was due)
+    calls = []                                   # timer_call() of every call
+    cancel = threading.Event()
+    cancelled_after = []                         # len(calls) when the timer cancelled itself
 
     def on_tick():
-        now = steady.now().nanoseconds
-        due = calls[-1][2] if calls else None
-        calls.append((now, due, now + timer.time_until_next_call()))
+        calls.append(timer_call(steady, timer))
+        if cancel.is_set() and not cancelled_after:
+            # cancelled in its own callback, on the executor's thread: no call can be under
+            # way while it happens, so any later call is one the cancelled timer made
+            timer.cancel()
+            cancelled_after.append(len(calls))
     timer = under.node.create_timer(0.005, on_tick, clock=steady)
     fire_on_time(timer, 0.001)
     echoes = []
-    peer.create_subscription(Int64, 'lean/out', lambda m: echoes.append(m.data), RELIABLE)
+    echo_sub = peer.create_subscription(Int64, 'lean/out', lambda m: echoes.append(m.data),
+                                        RELIABLE)
     pub = peer.create_publisher(Int64, 'lean/in', RELIABLE)
-    assert spin_until(ex, lambda: pub.get_subscription_count() >= 1 and
-                      peer.count_publishers('lean/out') >= 1)
-    t0 = time.monotonic()
-    for k in range(100):
+    assert spin_until(ex, lambda: matched(pub, under.sub) and matched(under.pub, echo_sub))
+    t0 = steady.now().nanoseconds
+    for k in range(100):                         # >= 1 s: each spin_until lasts >= 10 ms
         pub.publish(Int64(data=k))
         spin_until(ex, lambda: False, timeout=0.01)
     assert spin_until(ex, lambda: len(echoes) >= 100)
-    elapsed = time.monotonic() - t0
-    timer.cancel()
-    n = len(calls)
-    # (not in the wait set: without its own wake-ups it would only run when a message or
-    # the cold poll happened to wake the executor within 1 ms of a deadline, far below 100 Hz)
-    # it keeps firing while messages flow, never more than once a period (the rate it kept
-    # is speed: bench/bench_graph.py measures it)
-    assert 10 <= n <= 200.0 * elapsed + 2, f'{n} calls in {elapsed:.2f} s at 200 Hz'
-    early = [(now, due) for now, due, _ in calls[1:] if now < due]
-    assert not early, f'{len(early)} calls before their deadline: {early[:3]}'
-    spin_until(ex, lambda: False, timeout=0.2)
-    assert len(calls) == n, 'a cancelled precise timer fired'
+    t1 = steady.now().nanoseconds
+    # >= 200 deadlines passed while the messages flowed; 20 calls is a tenth of the 200 Hz
+    # rate (a test bound ten times below the target; the rate itself is the benchmark's)
+    during = [now for now, _, _ in calls if t0 <= now <= t1]
+    assert len(during) >= 20, f'{len(during)} calls in {(t1 - t0) * 1e-9:.2f} s at 200 Hz'
+    cancel.set()
+    assert spin_until(ex, lambda: cancelled_after), 'the precise timer stopped before cancel'
+    spin_until(ex, lambda: False, timeout=0.2)   # (if slow, fewer deadlines pass: weaker only)
+    assert len(calls) == cancelled_after[0], 'a cancelled precise timer fired'
+    early, twice = deadline_problems(calls, timer.timer_period_ns)
+    assert not early, f'{len(early)} calls before their deadline (now, deadline): {early[:3]}'
+    assert not twice, f'{len(twice)} periods with two calls (deadline bracket): {twice[:3]}'
 
 
 def test_own_and_parameter_services_answer(graph):

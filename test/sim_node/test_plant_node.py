@@ -26,9 +26,10 @@ pytestmark = pytest.mark.ros
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 PARAMS = REPO / 'config' / 'sim_plant.yaml'
-STARTUP_S = 40.0            # rclpy import + bootstrap re-exec + discovery on a loaded machine
-PERIOD_NS = 10_000_000
+STARTUP_S = 120.0           # rclpy import + bootstrap re-exec + discovery on a loaded machine
 REACT_S = 30.0              # waits for a reaction that takes a few periods (however slow)
+STOP_S = 60.0               # a clean shutdown (SIGINT) on a loaded machine, then SIGKILL
+PERIOD_NS = 10_000_000
 IDEAL = ('sensors.noise:=false', 'sensors.encoder_quantisation:=false')
 
 
@@ -175,9 +176,13 @@ def test_lockstep_steps_once_per_command_and_equals_the_in_process_plant(peer):
         peer.respond = True
         peer.answer(0)
         n = 50                                   # duration_s 0.5 at 100 Hz
-        assert wait_for(lambda: n * PERIOD_NS in peer.stamps('clock'), 60.0), plant.output
-        assert wait_for(lambda: peer.diag_values().get('finished') == 'true', 10.0)
-        time.sleep(0.7)                          # nothing more may come
+        # (the last state on each reliable topic: they are separate streams, either may lag)
+        assert wait_for(lambda: n * PERIOD_NS in peer.stamps('clock') and
+                        n * PERIOD_NS in peer.stamps('truth'), 60.0), plant.output
+        assert wait_for(lambda: peer.diag_values().get('finished') == 'true', REACT_S)
+        # the peer's answer to t_50 has reached the plant, which ignored it
+        assert wait_for(lambda: peer.diag_values().get('ignored_finished') == '1', REACT_S)
+        time.sleep(0.7)            # nothing more may come (slow: less time to see it, not a fail)
         truth = peer.get('truth')
         stamps = [ns(m.header.stamp) for m in truth]
         n0 = stamps.count(0)
@@ -185,14 +190,13 @@ def test_lockstep_steps_once_per_command_and_equals_the_in_process_plant(peer):
         clock = peer.stamps('clock')
         assert clock == [0] * clock.count(0) + [k * PERIOD_NS for k in range(1, n + 1)]
         assert peer.sent == list(range(n + 1))   # the answer to t_50 is ignored
-        assert wait_for(lambda: peer.diag_values().get('ignored_finished') == '1', 10.0)
         d = peer.diag_values()
         assert d['steps'] == str(n), d
         assert d['_message'] == 'finished' and d['mode'] == 'lockstep'
         # (4) after the end: further commands are ignored, nothing is published
         for _ in range(2):
             peer.send([1.0, 1.0, 1.0])
-        assert wait_for(lambda: peer.diag_values().get('ignored_finished') == '3', 10.0)
+        assert wait_for(lambda: peer.diag_values().get('ignored_finished') == '3', REACT_S)
         assert len(peer.get('truth')) == len(truth)
 
         # the same run in process: identical to the last bit (1e-12 asked)
@@ -227,7 +231,7 @@ def test_lockstep_steps_once_per_command_and_equals_the_in_process_plant(peer):
         assert worst <= 1e-12, worst
         assert len(wheels) > n // 2 and len(data) > n // 2    # best effort: most arrive
     finally:
-        rc = plant.stop()
+        rc = plant.stop(STOP_S)
     assert rc == 0, plant.output
     assert 'Traceback' not in plant.output
 
@@ -261,8 +265,10 @@ def test_noise_gives_quantised_sensors_and_rep145_fields(peer):
         for js in peer.get('wheels'):
             c = np.asarray(js.position) / count
             np.testing.assert_allclose(c, np.rint(c), atol=1e-6)
-        mags = peer.get('mag')
-        assert 0 < len(mags) < len(raw)             # 75 Hz output data rate
+        # 75 Hz output data rate: fewer new readings than IMU samples (t0 + one per period) up
+        # to t_n (the plant keeps stepping meanwhile: compare the same stretch of sim time)
+        mags = [m for m in peer.get('mag') if ns(m.header.stamp) <= n * PERIOD_NS]
+        assert 0 < len(mags) < n + 1
         at_rest = [m.magnetic_field for m in mags if ns(m.header.stamp) == 0]
         if at_rest:                                 # 0 V at t0: the earth field alone
             b = at_rest[0]
@@ -277,87 +283,95 @@ def test_noise_gives_quantised_sensors_and_rep145_fields(peer):
             assert im.orientation == t.pose.pose.orientation
             assert abs(im.angular_velocity.x - t.twist.twist.angular.x) < 0.02
     finally:
-        rc = plant.stop()
+        peer.respond = False          # (the lockstep loop would keep both busy while stopping)
+        rc = plant.stop(STOP_S)
     assert rc == 0, plant.output
 
 
 def test_realtime_holds_commands_zero_after_timeout_and_estop(peer):
-    plant = run_plant(*IDEAL, 'time_mode:=realtime', 'command_timeout_s:=0.1')
-    sending = threading.Event()
+    """Realtime: fresh commands are applied (the wheel speeds up), 0 V once they are older than
+    command_timeout_s, while the e-stop is set and while the commands are not numbers (the
+    wheel slows down). Each reaction is waited for as a change of the wheel speed, however
+    many periods it takes: a slow machine runs fewer periods per second and its command stream
+    may stall (a stall past the timeout gives 0 V early, which only makes the 0 V checks
+    weaker), but it cannot fail the test. The rate is bench/'s."""
+    # a timeout long against the stalls a loaded machine gives this test's command stream:
+    # a stall past it would give 0 V, and the e-stop and reject checks could pass without them
+    plant = run_plant(*IDEAL, 'time_mode:=realtime', 'command_timeout_s:=1.0')
+    mode = {'send': None}               # None, 'volts' (20 V each) or 'bytes' (not numbers)
     stop = threading.Event()
 
-    def stream():
+    def stream():                       # a command every 20 ms
         while not stop.is_set():
-            if sending.is_set():
+            if mode['send'] == 'volts':
                 peer.send([20.0, 20.0, 20.0])
+            elif mode['send'] == 'bytes':
+                peer.pub_cmd.publish(b'\x00\x01\x00\x00\x05\x00')
             time.sleep(0.02)
+
+    def speeds():
+        return [w.velocity[0] for w in peer.get('wheels')]
+
+    def speeds_up(by=3.0):
+        """Wait until wheel x is ``by`` rad/s faster than now (20 V: ~0.8 rad/s a period)."""
+        base = speeds()[-1]
+        assert wait_for(lambda: speeds()[-1] > base + by, REACT_S), (base, speeds()[-1])
+
+    def slows_down(by=0.5):
+        """Wait until wheel x is ``by`` rad/s below its fastest since now: only 0 V slows it
+        (-0.1 to -0.4 rad/s a period at 50-200 rad/s; 20 V speeds it up at any of these)."""
+        n = len(speeds()) - 1
+        assert wait_for(lambda: max(speeds()[n:]) - speeds()[-1] > by, REACT_S), speeds()[n:]
 
     thread = threading.Thread(target=stream, daemon=True)
     try:
         assert wait_for(lambda: len(peer.get('wheels')) > 10, STARTUP_S), plant.output
-
-        def speed():
-            w = peer.get('wheels')
-            return w[-1].velocity[0] if w else 0.0
-
-        def speed_change(periods):
-            """Wheel-x speed change over ``periods`` of the plant's own periods (its stamps):
-            how many ran in some wall time is speed, not behaviour."""
-            w = peer.get('wheels')
-            s0, a = ns(w[-1].header.stamp), w[-1].velocity[0]
-            assert wait_for(lambda: ns(peer.get('wheels')[-1].header.stamp)
-                            >= s0 + periods * PERIOD_NS, REACT_S), 'the plant stopped'
-            return speed() - a
-
-        def state_is(text):
-            assert wait_for(lambda: peer.diag_values().get('_message') == text, REACT_S), \
-                peer.diag_values()
-
-        assert abs(speed()) < 1.0               # the disturbance alone moves them a little
+        assert abs(speeds()[-1]) < 1.0          # the disturbance alone moves them a little
         thread.start()
-        sending.set()
-        state_is('running')
-        assert speed_change(100) > 10.0           # accelerating while commands are fresh
-        sending.clear()
-        state_is('command timeout: 0 V')          # > command_timeout_s without a command
-        assert speed_change(50) < -0.5            # 0 V: the motor damping slows the wheel
+        mode['send'] = 'volts'
+        assert wait_for(lambda: speeds()[-1] > 10.0, REACT_S), plant.output
+        speeds_up()                              # accelerating while commands are fresh
+        mode['send'] = None
+        slows_down()                  # after command_timeout_s: 0 V, the motor damping
+        assert wait_for(lambda: peer.diag_values().get('_message') == 'command timeout: 0 V',
+                        REACT_S), peer.diag_values()
         # e-stop: 0 V although commands keep coming, until it is cleared
-        sending.set()
-        state_is('running')
-        speed_change(10)                          # (the stream's next command arrives)
-        assert speed_change(30) > 3.0
+        mode['send'] = 'volts'
+        speeds_up()
         peer.estop(True)
+        slows_down()
         assert wait_for(lambda: peer.diag_values().get('estop') == 'true', REACT_S)
-        assert speed_change(50) < -0.5
         peer.estop(False)
-        assert wait_for(lambda: peer.diag_values().get('estop') == 'false', REACT_S)
-        speed_change(10)
-        assert speed_change(30) > 3.0
+        speeds_up()
         # bytes that are not a Float64MultiArray: rejected and counted, 0 V, node alive
-        sending.clear()
-        for _ in range(20):
-            peer.pub_cmd.publish(b'\x00\x01\x00\x00\x05\x00')
-            time.sleep(0.02)
+        mode['send'] = 'bytes'
+        slows_down()
         assert wait_for(lambda: int(peer.diag_values().get('rejected_not_numbers', 0)) >= 20,
                         REACT_S), peer.diag_values()
-        assert speed_change(50) < -0.5
-        sending.set()
-        state_is('running')
-        speed_change(10)
-        assert speed_change(30) > 3.0
+        mode['send'] = 'volts'
+        speeds_up()
+        # the plant's own account: periods ran (the rate they ran at is the benchmark's), some
+        # of them at 0 V after the timeout
+        assert wait_for(lambda: int(peer.diag_values().get('timeout_periods', 0)) >= 1,
+                        REACT_S), peer.diag_values()
         d = peer.diag_values()
-        # (its rate on this machine is speed: only that it ran)
         assert d['mode'] == 'realtime' and float(d['achieved_rate_hz']) > 0.0, d
-        assert int(d['timeout_periods']) > 10
-        # stamps: integer multiples of the period, consecutive
+        # stamps: integer multiples of the period, one period per step however late the step
+        # ran: the diagnostics stamp the state after `steps` periods with steps x period; on
+        # /clock they increase (a reader that fell behind may miss some: it keeps the last 10)
         st = peer.stamps('clock')
-        assert all(s % PERIOD_NS == 0 for s in st)
-        assert all(b - a == PERIOD_NS for a, b in zip(st, st[1:])), st[:20]
+        assert len(st) > 10 and all(s % PERIOD_NS == 0 for s in st)
+        assert all(b > a for a, b in zip(st, st[1:])), st[:20]
+        steps = [(ns(arr.header.stamp), int(kv.value)) for arr in peer.get('diag')
+                 for status in arr.status if 'simulated plant' in status.name
+                 for kv in status.values if kv.key == 'steps']
+        assert steps and all(stamp == k * PERIOD_NS for stamp, k in steps), steps
+        assert steps[-1][1] > 10, steps
     finally:
         stop.set()
         if thread.is_alive():
             thread.join(2.0)
-        rc = plant.stop()
+        rc = plant.stop(STOP_S)
     assert rc == 0, plant.output
 
 
