@@ -49,17 +49,25 @@ def drain(pty, until_s=2.0, expect=None):
 
 
 def fill_line(port):
-    """Write straight to the descriptor until the kernel's buffer of the line is full."""
+    """Write straight to the descriptor until the kernel's buffers of the line are full: the
+    pty moves bytes on to the device's side in a kernel worker, so a full write buffer can have
+    room again a moment later; fill again after a pause until nothing more goes in."""
     fd = port._ser.fileno()
     n = 0
     while True:
-        try:
-            k = os.write(fd, b'\xAA' * 1024)
-        except BlockingIOError:
+        added = 0
+        while True:
+            try:
+                k = os.write(fd, b'\xAA' * 64)
+            except BlockingIOError:
+                break
+            if k == 0:
+                break
+            added += k
+        n += added
+        if added == 0 and n > 0:
             return n
-        if k == 0:
-            return n
-        n += k
+        time.sleep(0.05)
 
 
 def test_stall_after_a_complete_write_is_not_a_fault(line, monkeypatch):
