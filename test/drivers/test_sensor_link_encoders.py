@@ -1,7 +1,7 @@
 """Wheel encoders: int32 count and u32 timestamp wrap, speed, spike rejection."""
 import math
 
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 import pytest
 
 from testbed_drivers.sensor_link.encoders import (WheelEncoders, wrap_int32_delta,
@@ -115,6 +115,10 @@ def test_100x_spike_never_reaches_output(speed, c0, t0, spike_at, factor):
         t = i * 5000
         count = int32(c0 + round(speed * t * 1e-6 * K))
         sent = int32(count * factor) if i == spike_at else count
+        if i == spike_at:
+            # a spike is a jump no wheel can make: beyond the documented speed bound
+            # (max_speed * dt + margin counts); 100 x a count near 0 is a plausible step
+            assume(abs(sent - count) > 700.0 * 5000e-6 * K + 4)
         s = enc.update([sent, count, count], (t0 + t) & 0xFFFFFFFF)
         if i == spike_at:
             if sent == count:  # 100 x 0 = 0: no spike to see
