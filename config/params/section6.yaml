@@ -1,5 +1,5 @@
 # The paper's section-6 simulation set (Figs. 1-6), SI units in every key.
-# Values the paper leaves open are those of DERIVATION.md section 9; every one can be
+# Values the paper leaves open are those of docs/model.md ("Parameters"); every one can be
 # overridden in a scenario file (mappings merge key by key, lists replace).
 name: section6
 description: Paper section 6, simulation parameters

@@ -1,5 +1,5 @@
 # The paper's section-7 (ADAMS co-simulation) set: another plant, K = 8 I, the cosine paths.
-# T_m and K_G are not given for this plant: option (a) of DERIVATION.md section 9, the same
+# T_m and K_G are not given for this plant: the section-6 values are taken (docs/model.md), the same
 # numbers as section 6 (c_e = 7.0 N m/V; the actuators never saturate).
 base: section6.yaml
 name: section7

@@ -1,7 +1,7 @@
 """Sensor models of the testbed: the GY-80 IMU (L3G4200D, ADXL345, HMC5883L) and wheel encoders.
 
-Pure python + numpy (no rclpy, no control law). Figures are the datasheet values collected in
-``/work/shared/hardware/NOTES.md`` section 2:
+Pure python + numpy (no rclpy, no control law). Figures are the values of the L3G4200D,
+ADXL345 and HMC5883L datasheets:
 
 * L3G4200D gyroscope at +-250 dps: 8.75 mdps/LSB, rate noise density 0.03 dps/sqrt(Hz) (at a
   50 Hz bandwidth), zero-rate level +-10 dps typical (a large untrimmed bias), sensitivity

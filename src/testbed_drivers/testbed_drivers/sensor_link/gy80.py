@@ -1,6 +1,6 @@
 """GY-80 raw registers -> SI units, axis maps, gyro bias at rest, magnetometer calibration.
 
-Datasheet figures (see /work/shared/hardware/NOTES.md section 2 for the sources):
+Datasheet figures (from the L3G4200D, ADXL345 and HMC5883L datasheets):
 
 * L3G4200D: sensitivity 8.75 / 17.50 / 70 mdps/digit at +-250 / 500 / 2000 dps (Table 4);
   rate noise density 0.03 dps/sqrt(Hz); zero-rate level +-10 / 15 / 75 dps; ODR/cut-off from
