@@ -1,10 +1,11 @@
 """Shared pytest set-up.
 
-Every test run gets its own ROS 2 domain (unless ``TESTBED_KEEP_DOMAIN`` is set: then the
-caller's ``ROS_DOMAIN_ID`` is kept) and localhost-only discovery, set before any test
+Every test run gets its own ROS 2 domain and localhost-only discovery, set before any test
 imports rclpy, so nodes started here (in process or as child processes, which inherit the
 environment) never see another run's graph. Under pytest-xdist (``make test`` runs two
 workers) each worker has a domain of its own: the run's base domain plus the worker's index.
+With ``TESTBED_KEEP_DOMAIN`` set, the caller's ``ROS_DOMAIN_ID`` is kept (plus the worker's
+index under xdist).
 
 Tests that start nodes over DDS are marked ``ros`` here, by module (:data:`DDS_MODULES`), so
 ``make test-quick`` (``-m "not ros and not slow"``) runs the cores, protocols and validation
@@ -57,6 +58,9 @@ def _set_domain():
 
 if 'TESTBED_KEEP_DOMAIN' not in os.environ:
     _set_domain()
+elif os.environ.get('PYTEST_XDIST_WORKER'):      # the caller's domain, one more per worker
+    os.environ['ROS_DOMAIN_ID'] = str(int(os.environ.get('ROS_DOMAIN_ID', '0') or 0)
+                                      + int(os.environ['PYTEST_XDIST_WORKER'][2:]))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 # participants announce themselves every 0.25 s (config/fastdds_discovery.xml), as in the main
 # job: a node started by a test is found in well under a second, not at the next 3 s announcement

@@ -59,10 +59,6 @@ RESEND_AFTER_S = 1.0
 MATCH_WAIT_S = 5.0
 
 
-def _send_now(pub, msg):
-    pub.publish(msg)
-
-
 def _range(lo, hi):
     return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
 
@@ -90,7 +86,7 @@ class ControllerNode(Node):
         # keep_all_outputs (lockstep runs): no reader of the per-period topics loses one; a
         # reader that falls behind holds the loop back (topics.publish_held)
         keep_all = self.keep_all = values['keep_all_outputs']
-        self._send = topics.publish_held if keep_all else _send_now
+        self._send = topics.publish_held if keep_all else topics.publish_now
         self._match_wait_since = None
         self._deferred_t = None
         self.pub_cmd = self.create_publisher(Float64MultiArray, topics.VOLTAGE_CMD,

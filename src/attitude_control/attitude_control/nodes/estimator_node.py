@@ -135,7 +135,7 @@ class EstimatorNode(Node):
         keep_all = g['keep_all_outputs']
         self.pub = self.create_publisher(Imu, 'imu/data', topics.LOCKSTEP_QOS if keep_all
                                          else qos_profile_sensor_data)
-        self._send = topics.publish_held if keep_all else (lambda pub, msg: pub.publish(msg))
+        self._send = topics.publish_held if keep_all else topics.publish_now
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Imu, 'imu/data_raw', self.on_imu, qos_profile_sensor_data)
         self.create_subscription(MagneticField, 'imu/mag', self.on_mag, qos_profile_sensor_data)

@@ -61,6 +61,12 @@ class BackPressureTimeout(RuntimeError):
     """A keep-all writer could not hand a sample over for longer than its give-up time."""
 
 
+def publish_now(pub, msg):
+    """Publish ``msg`` as it is (a keep-last writer never refuses): :func:`publish_held`'s
+    counterpart for the nodes' ``_send`` outside lockstep."""
+    pub.publish(msg)
+
+
 def publish_held(pub, msg, give_up_s=60.0):
     """Publish ``msg`` on a :data:`LOCKSTEP_QOS` publisher, waiting while a reader is behind.
 

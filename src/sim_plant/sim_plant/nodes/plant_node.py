@@ -91,7 +91,7 @@ class PlantNode(Node):
         # behind holds the plant back (topics.publish_held). Best-effort readers still match.
         lockstep = cfg.time_mode == 'lockstep'
         sensor_qos = topics.LOCKSTEP_QOS if lockstep else topics.SENSOR_QOS
-        self._send = topics.publish_held if lockstep else type(self)._send_now
+        self._send = topics.publish_held if lockstep else topics.publish_now
         self.pub_raw = self.create_publisher(Imu, topics.IMU_RAW, sensor_qos)
         self.pub_mag = self.create_publisher(MagneticField, topics.IMU_MAG, sensor_qos)
         self.pub_wheels = self.create_publisher(JointState, topics.WHEELS_STATE, sensor_qos)
@@ -273,10 +273,6 @@ class PlantNode(Node):
         if self.pub_clock is not None:
             send(self.pub_clock, msgs.clock(snap.stamp_ns))
         self._stamp_ns = snap.stamp_ns
-
-    @staticmethod
-    def _send_now(pub, msg):
-        pub.publish(msg)
 
     def _publish_diagnostics(self):
         level, text, values = self.rt.status(time.monotonic())
