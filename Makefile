@@ -35,8 +35,9 @@ scenarios: $(STAMP)
 
 # Two workers (pytest-xdist), each with a ROS domain of its own (test/conftest.py): the graph
 # tests spend much of their time waiting on discovery and real time, which the other overlaps.
+# Whole modules per worker, in test/conftest.py's order (real-time modules first, run alone).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder
 
 test-quick: $(STAMP)
 	$(BIN)/python -m pytest -q -m 'not ros and not slow'

@@ -104,7 +104,7 @@ def main():
     rep.add(report.Target(
         'estimator.mekf_update', 'MEKF, one update (propagate + accel + mag), median over '
         f'{repeats} repeats', e_med * 1e6, 'us', baseline=m_med * 1e6,
-        baseline_what='ahrs Madgwick, same samples', rule='<= 100',
+        baseline_what='ahrs Madgwick, same samples',
         source='bench_estimator.py ("MEKF budget 100 us"); docs/estimation.md',
         details={'mekf_min_us': min(ekf) * 1e6, 'madgwick_min_us': min(mad) * 1e6,
                  'parts_us': {'propagate': t_pred * 1e6, 'accel': t_acc * 1e6,

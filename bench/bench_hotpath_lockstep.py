@@ -24,9 +24,11 @@ sys.path.insert(0, HERE)
 import bench_hotpath as hp  # noqa: E402
 import report  # noqa: E402
 
+# One lockstep run in a fresh process (as testbed-main runs it: no state of an earlier
+# measurement in the process); argv: the scenario file, the executor ('lean' or 'standard').
 RUN = r"""
 import json, os, sys, tempfile, time
-os.environ['ATTITUDE_EXECUTOR'] = 'lean'
+os.environ['ATTITUDE_EXECUTOR'] = sys.argv[2]
 from testbed_bringup.graph_run import run_graph
 from testbed_bringup.scenario_config import load_scenario
 import sim_plant
@@ -41,7 +43,10 @@ print(json.dumps({'src': sim_plant.__path__[0], 'wall': wall, 'loop': g['loop_wa
 """
 
 
-def run(src, numba_cache=None):
+def run(src, numba_cache=None, executor='lean'):
+    """One lockstep Fig. 6 run over DDS on the packages under ``src`` (first on PYTHONPATH,
+    which the node processes inherit), in a process of its own: wall (with node start-up) and
+    loop seconds, periods lost, steps, RMS errors."""
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join(os.path.join(src, p) for p in hp.PACKAGES)
     env.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))
@@ -49,8 +54,8 @@ def run(src, numba_cache=None):
     if numba_cache:
         env['NUMBA_CACHE_DIR'] = numba_cache
     fig6 = os.path.join(hp.REPO, 'config', 'scenarios', 'fig6.yaml')
-    proc = subprocess.run([sys.executable, '-c', RUN, fig6], env=env, capture_output=True,
-                          text=True, check=False)
+    proc = subprocess.run([sys.executable, '-c', RUN, fig6, executor], env=env,
+                          capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise SystemExit(f'run on {src} failed:\n{proc.stderr[-3000:]}')
     return json.loads(proc.stdout.strip().splitlines()[-1])

@@ -81,7 +81,7 @@ def main():
         'scenario.fig6_in_process', 'Fig. 6 scenario in process (100 s at 100 Hz, 5 RK4 '
         f'sub-steps, recorded), median of {runs} runs', speed['kernel'], 'x real time',
         baseline=speed['baseline'], baseline_what='numpy model + Python RK4',
-        rule='>= 100', source='bench_scenario.py; issue 2',
+        source='bench_scenario.py',
         details={'baseline_over_kernel_wall_per_step': ratio}))
     if args.quick:
         return rep.finish()

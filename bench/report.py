@@ -8,9 +8,15 @@ variable ``BENCH_RESULTS`` names a file (``bench/run_all.py`` sets it), the reco
 written there as JSON after each target, so a crash later in the script keeps what was
 measured. ``run_all.py`` collects those files into one table and ``out/bench/results.json``.
 
-A rule is ``figure OP limit`` or, with ``over_baseline``, ``figure - baseline OP limit``
-(OP one of <=, <, >=, >). A record without a rule is a figure with its baseline but no stated
-target (``info``): it is in the table and never fails the run.
+A rule is ``figure OP limit``, or with ``over_baseline`` ``figure - baseline OP limit``, or with
+``per_baseline`` ``figure / baseline OP limit`` (OP one of <=, <, >=, >). A record without a
+rule is a figure with its baseline but no stated target (``info``): it is in the table and
+never fails the run.
+
+On a shared virtual machine the timer floor and the CPU steal come in bursts, so a figure that
+is measured in several interleaved rounds, each round with its own baseline, is judged on the
+median round (:func:`median_round`), not on the luckiest or the unluckiest one; every round's
+figures go to the details.
 """
 import dataclasses
 import importlib
@@ -25,14 +31,27 @@ ENV = 'BENCH_RESULTS'
 OPS = {'<=': operator.le, '<': operator.lt, '>=': operator.ge, '>': operator.gt}
 PASS, FAIL, INFO, ERROR = 'pass', 'FAIL', 'info', 'ERROR'
 
-# The targets each script reports (run_all.py names those a crashed script did not reach).
-EXPECTED = {
-    'bench_graph': ('graph.latency', 'graph.jitter_400hz', 'graph.lockstep_fig6'),
-    'bench_bags': ('bags.replay', 'bags.player_lateness', 'bags.player_timing'),
-    'bench_scenario': ('scenario.fig6_in_process',),
-    'bench_sensor_link': ('sensor_link.parsing', 'sensor_link.latency'),
-    'bench_estimator': ('estimator.mekf_update',),
+# Every speed target: its rule, written here once (the scripts measure, docs/benchmarks.md
+# explains, and a test checks that its table lists these rules). basis: 'figure' (figure OP
+# limit), 'excess' (figure - baseline OP limit) or 'ratio' (figure / baseline OP limit).
+RULES = {
+    'graph.latency': ('excess', '<= 0.3', 'issue 3'),
+    'graph.jitter_400hz': ('excess', '<= 0', 'issue 3 (< 10 %), restated in issue 11'),
+    'graph.lockstep_fig6': ('figure', '>= 10', 'issue 3'),
+    'bags.replay': ('ratio', '>= 1.17', 'issue 6 (200x real time), restated in issue 11'),
+    'bags.player_lateness': ('excess', '<= 1', 'issue 6 (p99 <= 1 ms)'),
+    'bags.player_timing': ('excess', '<= 1', 'issue 6 (p99 <= 1 ms)'),
+    'scenario.fig6_in_process': ('figure', '>= 100', 'issue 2'),
+    'sensor_link.parsing': ('figure', '>= 50000', 'issue 4'),
+    'sensor_link.latency': ('excess', '<= 1', 'issue 4 (p99 <= 1 ms), restated in issue 11'),
+    'estimator.mekf_update': ('figure', '<= 100', 'issue 5'),
 }
+BASES = ('figure', 'excess', 'ratio')
+
+# The targets each script reports (run_all.py names those a crashed script did not reach).
+EXPECTED = {}
+for _name in RULES:
+    EXPECTED.setdefault('bench_' + _name.split('.')[0], []).append(_name)
 
 
 @dataclasses.dataclass
@@ -47,21 +66,35 @@ class Target:
     baseline_what: str = ''      # what the baseline is, or why there is none
     rule: str = None             # '<= 0.3' (OP limit, in ``unit``); None: no stated target
     over_baseline: bool = False  # the rule applies to figure - baseline
+    per_baseline: bool = False   # the rule applies to figure / baseline (a pure number)
     source: str = ''             # where the target is stated
     note: str = ''               # anything the reader must know about this figure
     details: dict = dataclasses.field(default_factory=dict)   # more figures, JSON-able
 
     def __post_init__(self):
+        if self.name in RULES:
+            if self.rule is not None or self.over_baseline or self.per_baseline:
+                raise ValueError(f"{self.name}: its rule is report.RULES's, not the caller's")
+            basis, self.rule, origin = RULES[self.name]
+            if basis not in BASES:
+                raise ValueError(f'{self.name}: basis {basis!r} not in {BASES}')
+            self.over_baseline, self.per_baseline = basis == 'excess', basis == 'ratio'
+            self.source = '; '.join(x for x in (self.source, origin) if x)
         if self.rule is not None:
             op, limit = self.rule.split()
             if op not in OPS:
                 raise ValueError(f'{self.name}: rule {self.rule!r}: operator not in {list(OPS)}')
             float(limit)
+        if self.over_baseline and self.per_baseline:
+            raise ValueError(f'{self.name}: a rule on figure - baseline or on figure / '
+                             'baseline, not both')
 
     @property
     def required(self):
         if self.rule is None:
             return 'none stated'
+        if self.per_baseline:
+            return f'figure / baseline {self.rule}'
         lhs = 'figure - baseline' if self.over_baseline else 'figure'
         return f'{lhs} {self.rule} {self.unit}'
 
@@ -75,8 +108,10 @@ class Target:
     def why_not_judged(self):
         if not finite(self.figure):
             return 'the figure was not measured'
-        if self.over_baseline and not finite(self.baseline):
+        if (self.over_baseline or self.per_baseline) and not finite(self.baseline):
             return 'the rule needs the baseline, which was not measured'
+        if self.per_baseline and self.baseline == 0:
+            return 'the rule divides by the baseline, which is 0'
         return ''
 
     @property
@@ -86,7 +121,8 @@ class Target:
         if self.why_not_judged:
             return FAIL
         op, limit = self.rule.split()
-        value = self.figure - self.baseline if self.over_baseline else self.figure
+        value = (self.figure - self.baseline if self.over_baseline
+                 else self.figure / self.baseline if self.per_baseline else self.figure)
         return PASS if OPS[op](value, float(limit)) else FAIL
 
     def as_dict(self):
@@ -97,6 +133,39 @@ class Target:
         if self.why_not_judged and self.rule is not None:
             d['note'] = '; '.join(x for x in (self.why_not_judged, self.note) if x)
         return d
+
+
+def median_round(figures, baselines, per_baseline=False, smaller_is_better=True):
+    """The index of the median round: the one whose figure - baseline (figure / baseline with
+    ``per_baseline``) is the median of the rounds'. Of an even number of rounds, the worse of
+    the two middle ones (the larger value when ``smaller_is_better``, else the smaller)."""
+    if not figures or len(figures) != len(baselines):
+        raise ValueError('median_round: one baseline per round, at least one round')
+    rel = [(f / b if per_baseline else f - b) for f, b in zip(figures, baselines)]
+    order = sorted(range(len(rel)), key=lambda i: rel[i], reverse=not smaller_is_better)
+    return order[len(order) // 2]
+
+
+def cpu_times():
+    """The machine's CPU time counters (``/proc/stat``, all CPUs, clock ticks), or None where
+    there is no such file."""
+    try:
+        with open('/proc/stat') as f:
+            return [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+
+
+def steal_percent(since):
+    """The share of the CPU time since ``since`` (a :func:`cpu_times`) that the hypervisor
+    gave to other guests (the 8th counter, steal), %; nan where unknown. On a shared virtual
+    machine a burst of steal explains a burst of timer jitter."""
+    now = cpu_times()
+    if not since or not now or len(now) < 8:
+        return float('nan')
+    d = [b - a for a, b in zip(since, now)]
+    total = sum(d[:8])          # guest time is counted in user time already
+    return 100.0 * d[7] / total if total > 0 else float('nan')
 
 
 def finite(x):

@@ -120,5 +120,49 @@ def test_clock_sync_min_latency_and_drift():
     # Stamps sit just above the minimum latency (0.2 ms), unaffected by the 0.3 ms mean tail.
     assert np.median(errors) == pytest.approx(0.2, abs=0.1)
     assert errors.max() < 0.5
-    sync.update(10_000_000_000, offset_ns + 10_000_000_000_000 + 5_000_000_000)  # 5 s jump
-    assert sync.resets == 1
+
+
+def host_ns(offset_ns, t_mcu_us):
+    return offset_ns + t_mcu_us * 1000
+
+
+def test_clock_sync_a_stall_keeps_the_stamps_on_the_mcu_clock():
+    """A backlog read 1.5 s late (a starved host process) and draining at 10x the frame rate:
+    the stamps stay t_mcu + offset (the true sample instants + the 0.2 ms minimum latency; the
+    estimate may rise at max_drift_ppm while the late frames are within 0.5 s), every frame
+    more than 0.5 s late is counted, no reset."""
+    sync = ClockSync()
+    offset_ns = 7_000_000_000
+    for i in range(400):                                     # 2 s at 200 Hz, 0.2 ms latency
+        sync.update(i * 5000, host_ns(offset_ns, i * 5000) + 200_000)
+    stall_end_ns = host_ns(offset_ns, 400 * 5000) + 1_500_000_000
+    late = 0
+    for k, i in enumerate(range(400, 700)):                   # 1.5 s of frames, read late
+        t_mcu = i * 5000
+        t_read = max(host_ns(offset_ns, t_mcu) + 200_000, stall_end_ns + k * 500_000)
+        late += t_read - host_ns(offset_ns, t_mcu) > 500_000_000
+        stamp = sync.update(t_mcu, t_read)
+        drift_ns = 500e-6 * (t_mcu - 400 * 5000) * 1000
+        assert 0 <= stamp - (host_ns(offset_ns, t_mcu) + 200_000) <= drift_ns, (i, stamp)
+    assert late > 100 and sync.stalled_frames == late and sync.resets == 0
+
+
+def test_clock_sync_a_host_clock_step_is_taken_once_it_persists():
+    sync = ClockSync(step_confirm_s=2.0)
+    offset_ns = 1_000_000_000_000
+    for i in range(200):
+        sync.update(i * 5000, host_ns(offset_ns, i * 5000))
+    # the host clock steps 5 s forward: kept as a stall for 2 s of MCU time, then taken
+    stamps = [sync.update(i * 5000, host_ns(offset_ns, i * 5000) + 5_000_000_000)
+              for i in range(200, 700)]
+    before = [s - host_ns(offset_ns, i * 5000) for s, i in zip(stamps, range(200, 700))]
+    assert before[:400] == [0] * 400 and sync.stalled_frames == 400
+    assert sync.resets == 1 and set(before[400:]) == {5_000_000_000}
+    # and 5 s back: below the estimate, taken at once
+    stamp = sync.update(700 * 5000, host_ns(offset_ns, 700 * 5000))
+    assert stamp == host_ns(offset_ns, 700 * 5000) and sync.resets == 2
+
+
+def test_clock_sync_refuses_nonsense_settings():
+    with pytest.raises(ValueError, match='reset_threshold_s'):
+        ClockSync(reset_threshold_s=0.0)

@@ -10,7 +10,8 @@ FIRMWARE = REPO / 'firmware'
 
 
 @pytest.mark.skipif(shutil.which('gcc') is None, reason='gcc not installed: cannot build the '
-                    'firmware host test (firmware/test/test_vectors.c)')
+                    'firmware host test (firmware/test/test_vectors.c); install it with '
+                    '`sudo apt install gcc`')
 def test_firmware_c_vectors(tmp_path):
     exe = tmp_path / 'test_vectors'
     build = subprocess.run(
@@ -49,7 +50,7 @@ def test_firmware_defaults_match_python():
 
 
 @pytest.mark.skipif(shutil.which('g++') is None, reason='g++ not installed: cannot syntax-check '
-                    'the Arduino sketch')
+                    'the Arduino sketch; install it with `sudo apt install g++`')
 @pytest.mark.parametrize('backend', [1, 2], ids=['pcint', 'ls7366r'])
 def test_sketch_syntax_against_arduino_stubs(backend):
     """No AVR toolchain here: check the sketch's C++ against declarations of the Arduino API."""

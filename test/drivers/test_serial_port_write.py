@@ -145,9 +145,11 @@ def test_device_that_stopped_reading_is_a_fault_within_the_documented_time(line)
     assert 'not reading' in port.last_error and pty.path in port.last_error
     assert port.bytes_written == sent
     assert len(drain(pty)) >= sent     # what was reported written did go out
-    # the usual reconnect path afterwards: the port reopens after the back-off
-    assert not port.ensure_open()
-    assert port.ensure_open(time.monotonic() + 1.0) and port.open_count == 2
+    # the usual reconnect path afterwards: the port reopens after the back-off, counted from
+    # the fault (some time after t0, the start of the failed write: at t0 the back-off has not
+    # passed, however long the write and this process's scheduling took)
+    assert not port.ensure_open(t0)
+    assert port.ensure_open(time.monotonic() + port.backoff_initial_s) and port.open_count == 2
 
 
 def test_pulled_cable_fails_the_write_at_once(line):

@@ -523,6 +523,7 @@ class SensorLinkDriver(Node):
             spikes = list(self.encoders.spikes_rejected)
             stuck = {k: v[1] for k, v in self._stuck.items()}
             latency_ns = self.clock_sync.last_latency_ns
+            clock_resets, stalled = self.clock_sync.resets, self.clock_sync.stalled_frames
         prev = self._prev_diag or (now, c, errors)
         dt = max(1e-6, now - prev[0])
         rate = (c['frames'] - prev[1]['frames']) / dt
@@ -585,6 +586,8 @@ class SensorLinkDriver(Node):
             'gyro_bias_rad_s': [round(float(b), 7) for b in bias],
             'gyro_bias_status': self._bias_status,
             'clock_latency_above_min_ms': latency_ns * 1e-6,
+            'clock_resets': clock_resets,
+            'frames_read_stalled': stalled,
             'published_imu': c['published_imu'],
             'published_mag': c['published_mag'],
             'published_wheels': c['published_wheels'],

@@ -1,0 +1,79 @@
+"""The benchmarks' bookkeeping (bench/report.py), without running a benchmark: the rules of the
+speed targets are written once (``report.RULES``) and docs/benchmarks.md lists exactly those;
+a rule is judged as it reads; the median round is the median."""
+import pathlib
+import sys
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / 'bench'))
+import report  # noqa: E402
+
+DOC = REPO / 'docs' / 'benchmarks.md'
+
+
+def doc_rows():
+    """{target: rule text} of the table in docs/benchmarks.md."""
+    rows = {}
+    for line in DOC.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip('|').split('|')]
+        if len(cells) == 5 and cells[0].startswith('`') and cells[0].endswith('`'):
+            rows[cells[0].strip('`')] = cells[3]
+    return rows
+
+
+def unit_free(required):
+    """'figure - baseline <= 0.3 ms' -> 'figure - baseline <= 0.3' (the doc names units)."""
+    words = required.split()
+    return ' '.join(words[:words.index(next(w for w in words if w in report.OPS)) + 2])
+
+
+def test_docs_table_lists_every_rule_as_written_in_report():
+    rows = doc_rows()
+    assert sorted(rows) == sorted(report.RULES), (
+        f'{DOC.name} lists {sorted(rows)}; bench/report.py RULES has {sorted(report.RULES)}')
+    for name in report.RULES:
+        required = report.Target(name, '', 1.0, 'u', baseline=1.0).required
+        assert unit_free(rows[name]) == unit_free(required), (
+            f'{DOC.name}, {name}: rule {rows[name]!r}, bench/report.py: {required!r}')
+
+
+def test_every_expected_target_has_a_script():
+    for script in report.EXPECTED:
+        assert (REPO / 'bench' / f'{script}.py').exists(), script
+
+
+@pytest.mark.parametrize('name,figure,baseline,status', [
+    ('graph.latency', 3.3, 3.0, report.PASS),          # adds 0.3 ms: on the limit
+    ('graph.latency', 3.31, 3.0, report.FAIL),
+    ('graph.jitter_400hz', 37.8, 49.6, report.PASS),   # below the bare loop's floor
+    ('graph.jitter_400hz', 50.0, 49.6, report.FAIL),
+    ('bags.replay', 186.0, 137.0, report.PASS),        # 1.36x the baseline
+    ('bags.replay', 160.0, 137.0, report.FAIL),        # 1.168x
+    ('graph.lockstep_fig6', 9.9, 1.0, report.FAIL),
+    ('estimator.mekf_update', 100.0, 500.0, report.PASS),
+])
+def test_rules_are_judged_as_they_read(name, figure, baseline, status):
+    assert report.Target(name, '', figure, 'u', baseline=baseline).status == status
+
+
+def test_a_relative_rule_without_its_baseline_fails_and_says_why():
+    t = report.Target('bags.replay', '', 186.0, 'x', baseline=None)
+    assert t.status == report.FAIL
+    assert 'baseline' in t.why_not_judged
+
+
+def test_a_script_cannot_restate_a_rule_of_its_own():
+    with pytest.raises(ValueError, match='RULES'):
+        report.Target('bags.replay', '', 186.0, 'x', baseline=137.0, rule='>= 100')
+
+
+def test_median_round_is_neither_the_best_nor_the_worst():
+    # excess per round 1, 5, 100 (a burst in round 3): the median is round 2
+    assert report.median_round([2.0, 6.0, 101.0], [1.0, 1.0, 1.0]) == 1
+    # even: the worse of the two middle ones
+    assert report.median_round([1.0, 2.0, 3.0, 4.0], [0.0] * 4) == 2
+    assert report.median_round([1.0, 2.0, 3.0, 4.0], [0.0] * 4, smaller_is_better=False) == 1
+    with pytest.raises(ValueError):
+        report.median_round([1.0], [])
