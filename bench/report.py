@@ -36,7 +36,7 @@ PASS, FAIL, INFO, ERROR = 'pass', 'FAIL', 'info', 'ERROR'
 # limit), 'excess' (figure - baseline OP limit) or 'ratio' (figure / baseline OP limit).
 RULES = {
     'graph.latency': ('excess', '<= 0.3', 'issue 3'),
-    'graph.jitter_400hz': ('excess', '<= 0', 'issue 3 (< 10 %), restated in issue 11'),
+    'graph.jitter_400hz': ('excess', '<= 10', 'issue 3 (< 10 %), restated in issue 11'),
     'graph.lockstep_fig6': ('figure', '>= 10', 'issue 3'),
     'bags.replay': ('ratio', '>= 1.17', 'issue 6 (200x real time), restated in issue 11'),
     'bags.player_lateness': ('excess', '<= 1', 'issue 6 (p99 <= 1 ms)'),

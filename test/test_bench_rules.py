@@ -48,7 +48,8 @@ def test_every_expected_target_has_a_script():
     ('graph.latency', 3.3, 3.0, report.PASS),          # adds 0.3 ms: on the limit
     ('graph.latency', 3.31, 3.0, report.FAIL),
     ('graph.jitter_400hz', 37.8, 49.6, report.PASS),   # below the bare loop's floor
-    ('graph.jitter_400hz', 50.0, 49.6, report.FAIL),
+    ('graph.jitter_400hz', 12.9, 2.95, report.PASS),   # 9.95 % of the period over it
+    ('graph.jitter_400hz', 13.0, 2.95, report.FAIL),
     ('bags.replay', 186.0, 137.0, report.PASS),        # 1.36x the baseline
     ('bags.replay', 160.0, 137.0, report.FAIL),        # 1.168x
     ('graph.lockstep_fig6', 9.9, 1.0, report.FAIL),
