@@ -2,9 +2,11 @@
 
 1. Latency: imu/data published -> the resulting wheels/voltage_cmd received, p50 / p99, through
    the controller node (simulated-time mode: it computes as soon as imu/data and wheels/state of
-   a new instant are in) and, side by side in the same run, through a minimal echo node that
-   republishes a Float64MultiArray as soon as imu/data arrives. Target: the controller adds at
-   most 0.3 ms at p99 over the echo. Both with normal scheduling (realtime_priority 0).
+   a new instant are in) and, side by side in the same round, through a minimal echo node that
+   takes the same inputs (/clock, wheels/state, imu/data) and republishes a Float64MultiArray
+   as soon as imu/data arrives. Target: the controller adds at most 0.3 ms at p99 over the
+   echo, in the median of 3 interleaved rounds. Both with normal scheduling
+   (realtime_priority 0).
 2. Rate: the controller on its steady-clock timer at 400 Hz; command period jitter p50 / p99
    from the DDS source stamps (when the controller published) and from the arrival times at the
    bench, and the controller process's CPU use. Baseline in the same run: a bare Python loop
@@ -44,18 +46,27 @@ sys.path.insert(0, os.path.join(REPO, 'src', 'testbed_bringup'))
 from testbed_bringup.dds_discovery import use_quick_discovery  # noqa: E402
 use_quick_discovery()       # as the main job does (config/fastdds_discovery.xml)
 
+# The baseline of section 1: a node that takes the same inputs as the controller (its /clock
+# time source under use_sim_time, wheels/state and imu/data, raw CDR as the controller takes
+# them) and republishes a fixed command as soon as imu/data is in; so the difference is the
+# controller's own work (decoding, checks, the law, encoding, its executor), not the DDS
+# traffic of the two extra inputs every round trip carries.
 ECHO = r"""
 import sys
 import rclpy
-from sensor_msgs.msg import Imu
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from attitude_control.nodes import topics
 from attitude_control.nodes.runner import make_executor
 rclpy.init()
-n = rclpy.create_node('echo')
+n = rclpy.create_node('echo', parameter_overrides=[Parameter('use_sim_time', value=True)])
 pub = n.create_publisher(Float64MultiArray, topics.VOLTAGE_CMD, topics.COMMAND_QOS)
 msg = Float64MultiArray(data=[0.0, 0.0, 0.0])
-n.create_subscription(Imu, topics.IMU_DATA, lambda m: pub.publish(msg), topics.SENSOR_QOS)
+n.create_subscription(JointState, topics.WHEELS_STATE, lambda m: None, topics.SENSOR_QOS,
+                      raw=True)
+n.create_subscription(Imu, topics.IMU_DATA, lambda m: pub.publish(msg), topics.SENSOR_QOS,
+                      raw=True)
 try:
     rclpy.spin(n, executor=make_executor())
 except BaseException:
@@ -275,11 +286,10 @@ def main():
     leads = [float(x) for x in args.leads.split(',')]
     params = os.path.join(REPO, 'config', 'controller.yaml')
     rep = report.Report(__file__, quick=args.quick)
-    rounds = 1 if args.quick else 2
     b = Bench()
     if '1' in sections:
         rep.attempt('graph.latency', lambda: latency_target(
-            section_latency(b, params, rounds, 100 if args.quick else 500)))
+            section_latency(b, params, 1 if args.quick else 3, 100 if args.quick else 500)))
     if '2' in sections:
         rep.attempt('graph.jitter_400hz', lambda: section_rate(
             b, params, leads, args.priority, 1 if args.quick else 3,
@@ -290,19 +300,20 @@ def main():
     return rep.finish()
 
 
-def section_latency(b, params, rounds=2, n=500):
-    print(f'1. latency imu/data -> wheels/voltage_cmd (ms), {rounds * n} round trips each, '
-          "interleaved; controller with the LeanExecutor and, as baseline, rclpy's "
-          'SingleThreadedExecutor')
-    res = {'echo': [], 'controller': [], 'echo (rclpy executor)': [],
-           'controller (rclpy executor)': []}
+def section_latency(b, params, rounds=3, n=500):
+    print(f'1. latency imu/data -> wheels/voltage_cmd (ms), {rounds} rounds of {n} round trips '
+          "each, interleaved; controller with the LeanExecutor and, as baseline, rclpy's "
+          'SingleThreadedExecutor; the echo takes the same three inputs')
+    names = ('echo', 'controller', 'echo (rclpy executor)', 'controller (rclpy executor)')
+    res = {name: [] for name in names}            # one list of round trips (s) per round
     for _ in range(rounds):
+        s0 = report.cpu_times()
         for name, kind in (('echo', 'lean'), ('echo (rclpy executor)', 'standard')):
             echo = subprocess.Popen([sys.executable, '-c', ECHO], stdout=subprocess.DEVNULL,
                                     stderr=subprocess.DEVNULL,
                                     env=dict(os.environ, ATTITUDE_EXECUTOR=kind))
             wait_matched(b, echo)
-            res[name] += b.latency(n, with_wheels=False)
+            res[name].append(b.latency(n, with_wheels=True))
             stop(echo)
         for name, kind in (('controller', 'lean'), ('controller (rclpy executor)', 'standard')):
             ctl = node_proc('attitude_control.nodes.controller_node', '--params-file', params,
@@ -311,38 +322,38 @@ def section_latency(b, params, rounds=2, n=500):
                             executor=kind)       # (normal scheduling, as the echo node)
             wait_matched(b, ctl)
             b.arrivals.clear()
-            res[name] += b.latency(n, with_wheels=True)
+            res[name].append(b.latency(n, with_wheels=True))
             stop(ctl)
             b.spin_for(0.5)
+        print(f'   round {len(res["echo"])}: ' + ', '.join(
+            f'{name} p99 {1e3 * pct(res[name][-1], 99):.3f}' for name in names)
+            + f' ms; CPU steal {report.steal_percent(s0):.1f} %')
     for name, v in res.items():
-        v = [1e3 * x for x in v]
+        v = [1e3 * x for r in v for x in r]
         print(f'   {name:28s} n={len(v):4d}  p50 {statistics.median(v):6.3f}  '
-              f'p99 {pct(v, 99):6.3f}')
+              f'p99 {pct(v, 99):6.3f}  (all rounds)')
     pairs = (('controller', 'echo'), ('controller (rclpy executor)', 'echo (rclpy executor)'))
     for name, echo in pairs:
-        added = 1e3 * (pct(res[name], 99) - pct(res[echo], 99))
-        added50 = 1e3 * (statistics.median(res[name]) - statistics.median(res[echo]))
-        print(f'   {name} adds {added:.3f} ms at p99 ({added50:.3f} ms at p50) over {echo}; '
-              'target <= 0.3 ms at p99')
+        added = [1e3 * (pct(a, 99) - pct(e, 99)) for a, e in zip(res[name], res[echo])]
+        print(f'   {name} adds {", ".join(f"{x:.3f}" for x in added)} ms at p99 over {echo} '
+              'in rounds 1-{0}; target <= 0.3 ms at p99 in the median round'.format(rounds))
     return res
 
 
 def latency_target(res):
-    def ms(name, p):
-        v = res[name]
-        if not v:
-            return float('nan')
-        return 1e3 * (statistics.median(v) if p == 50 else pct(v, p))
-    lost = {name: len(v) for name, v in res.items()}
+    def p99(name):
+        return [1e3 * pct(r, 99) if r else float('nan') for r in res[name]]
+    ctl, echo = p99('controller'), p99('echo')
+    k = report.median_round([x if x == x else float('inf') for x in ctl], echo)
     return report.Target(
         'graph.latency', 'latency imu/data -> wheels/voltage_cmd through the controller '
-        '(LeanExecutor, simulated time), p99', ms('controller', 99), 'ms',
-        baseline=ms('echo', 99), baseline_what='echo node',
+        f'(LeanExecutor, simulated time), p99; median of {len(ctl)} rounds (round {k + 1})',
+        ctl[k], 'ms', baseline=echo[k], baseline_what='echo node, same inputs, same round',
         source='README.md "Speed on the graph"',
-        details={'controller_p50_ms': ms('controller', 50), 'echo_p50_ms': ms('echo', 50),
-                 'rclpy_executor_controller_p99_ms': ms('controller (rclpy executor)', 99),
-                 'rclpy_executor_echo_p99_ms': ms('echo (rclpy executor)', 99),
-                 'round_trips_answered': lost})
+        details={'controller_p99_ms_per_round': ctl, 'echo_p99_ms_per_round': echo,
+                 'rclpy_executor_controller_p99_ms_per_round': p99('controller (rclpy executor)'),
+                 'rclpy_executor_echo_p99_ms_per_round': p99('echo (rclpy executor)'),
+                 'round_trips_answered': {n: [len(r) for r in v] for n, v in res.items()}})
 
 
 def fifo_refused(priority):
