@@ -6,7 +6,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-PKGS   := src/attitude_control src/sim_plant src/testbed_drivers src/testbed_bringup
+PKGS   := src/testbed_common src/attitude_control src/sim_plant src/testbed_drivers src/testbed_bringup
 OUT    ?= out
 
 .PHONY: run test test-quick venv scenarios bench clean help

@@ -47,10 +47,14 @@ REPEATS = 3
 # ---------------------------------------------------------------------------- worker
 def build(noise):
     """(SimRuntime, ControllerRuntime) of Fig. 6 as the graph builds them."""
-    try:
-        from attitude_control.controller_params import PARAMETERS, build_runtime
-    except ImportError:                          # before the parameters left the node module
-        from attitude_control.nodes.controller_node import PARAMETERS, build_runtime
+    try:                                         # the parameter schema
+        from attitude_control.controller_params import build_runtime, parameter_values
+        PARAMETERS = None
+    except ImportError:
+        try:
+            from attitude_control.controller_params import PARAMETERS, build_runtime
+        except ImportError:                      # before the parameters left the node module
+            from attitude_control.nodes.controller_node import PARAMETERS, build_runtime
     from sim_plant import ros_params
     from sim_plant.sim_runtime import SimRuntime
     from testbed_bringup.graph_params import controller_params, plant_params
@@ -59,8 +63,11 @@ def build(noise):
     pvalues = ros_params.defaults()
     pvalues.update(plant_params(sc, noise=noise, seed=7))
     rt = SimRuntime(ros_params.load(pvalues))
-    cvalues = {name: spec[0] for name, spec in PARAMETERS.items()}
-    cvalues.update(controller_params(sc))
+    if PARAMETERS is None:
+        cvalues = parameter_values(controller_params(sc))
+    else:
+        cvalues = {name: spec[0] for name, spec in PARAMETERS.items()}
+        cvalues.update(controller_params(sc))
     ctl, _ = build_runtime(cvalues)
     return rt, ctl
 

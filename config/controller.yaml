@@ -5,7 +5,7 @@
 # noise otherwise saturates the drivers
 # and biases J_hat (docs/model.md, 'Sensor noise').
 # ros2 run attitude_control controller --ros-args --params-file config/controller.yaml
-attitude_controller:
+'/**/attitude_controller':
   ros__parameters:
     control_rate_hz: 100.0
     input_timeout_s: 0.1

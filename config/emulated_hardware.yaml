@@ -5,7 +5,7 @@
 # "Hardware-in-the-loop without hardware".
 # The plant section repeats config/sim_plant.yaml's Fig. 6 conditions (flat sim_plant names,
 # validated by sim_plant.ros_params; test/hil/test_emulated_config.py keeps them equal).
-emulated_hardware:
+'/**/emulated_hardware':
   ros__parameters:
     plant:
       J_kg_m2: [0.4000, -0.0016, 0.0174,
@@ -53,16 +53,16 @@ emulated_hardware:
       stuck_sensor: gyro
 # Overrides of the drivers' and the controller's files for the emulated graph (graph.py passes
 # this file after theirs; the ports are set by graph.py).
-sabertooth_driver:
+'/**/sabertooth_driver':
   ros__parameters:
     voltage_limit_v: 33.6    # the Fig. 6 manoeuvre needs ~27 V of back-EMF at 770 rad/s: with
     #                          the bench limit of 12 V (or a 24 V battery) the loop cannot track
-sensor_link_driver:
+'/**/sensor_link_driver':
   ros__parameters:
     max_wheel_speed_rad_s: 1150.0   # spike bound above the wheels' no-load speed at 40 V
     #                                 (1122 rad/s); the bench's 700 rad/s rejects the real
     #                                 samples of Fig. 6's 770 rad/s as spikes
-attitude_controller:
+'/**/attitude_controller':
   ros__parameters:
     auto_arm: true           # the emulated demo / test arms itself once the inputs are valid
     input_timeout_s: 0.3     # five processes and two ptys share the PC: scheduling stalls of

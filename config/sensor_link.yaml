@@ -3,10 +3,15 @@
 # (console script: sensor_link_driver). Protocol: docs/sensor-link-protocol.md.
 # The ranges below must match what the firmware writes (firmware/lib/sensor_link.h); the node
 # checks them against the MCU's hello frame and publishes nothing on a mismatch.
-# Floats must be written as floats (1.0, not 1) for the double-array parameters.
-sensor_link_driver:
+# Rules, defaults and which are required: testbed_drivers/sensor_link/parameters.py (SCHEMA). The
+# node checks this file at start: an unknown or misspelt key, a missing required one (port,
+# wheel_directions) or a broken rule stops it naming file, key and rule. /**/ matches the node
+# in any namespace (-r __ns:=/tb2). Settable at run time (ros2 param set): the diagnostics
+# thresholds hello_timeout_s, link_timeout_s, stuck_samples; the rest is read-only.
+# Write the double-array parameters with floats (1.0, not 1): rcl reads [1, 0, ...] as integers.
+/**/sensor_link_driver:
   ros__parameters:
-    port: /dev/testbed_sensors        # udev symlink (see docs/hardware-setup.md)
+    port: /dev/testbed_sensors        # udev symlink (see docs/hardware-setup.md); required
     baud: 250000                      # 2400 9600 19200 38400 57600 115200 230400 250000 500000 1000000
     frame_id: imu_link
     gyro_full_scale_dps: 250          # L3G4200D: 250, 500, 2000
@@ -23,7 +28,7 @@ sensor_link_driver:
     linear_acceleration_stddev_m_s2: 0.0   # 0 = datasheet 0.75/0.75/1.1 LSB rms
     magnetic_field_stddev_t: 0.0           # 0 = datasheet 2 mG floor + quantisation
     wheel_names: [wheel_x, wheel_y, wheel_z]
-    wheel_directions: [1, 1, 1]
+    wheel_directions: [1, 1, 1]       # encoder wiring: +1/-1 per wheel; required
     counts_per_revolution: 4096       # quadrature counts (x4) per revolution
     max_wheel_speed_rad_s: 700.0      # ~6700 rpm: spike bound
     max_wheel_accel_rad_s2: 2000.0    # spike bound (0 disables)

@@ -4,7 +4,7 @@
 # [0.03 cos 0.03t, 0.03 sin 0.03t, -0.03 cos 0.03t] N m, 100 Hz control, 5 RK4 sub-steps.
 # Run: plant --ros-args --params-file config/sim_plant.yaml [-p time_mode:=realtime ...]
 # Every name, default, range and description: sim_plant/ros_params.py (ros2 param describe).
-sim_plant:
+'/**/sim_plant':
   ros__parameters:
     plant:
       # total (locked-rotor) inertia of body and rotors, 3x3 row-major

@@ -36,7 +36,11 @@ sys.path.insert(0, str(REPO / 'test'))     # shared helpers (ros_helpers.py)
 #: Modules (relative to test/) whose tests start nodes and talk over DDS.
 DDS_MODULES = ('graph/', 'hil/test_emulated_', 'drivers/test_sabertooth_node.py',
                'drivers/test_sensor_link_node.py', 'estimation/test_estimator_node.py',
-               'sim_node/test_plant_node.py')
+               'sim_node/test_plant_node.py', 'estimation/test_estimator_input_bounds.py',
+               'drivers/test_driver_schemas.py', 'faults/test_shutdown.py',
+               'faults/test_plant_safety.py', 'faults/test_controller_faults.py',
+               'faults/test_sabertooth_safety.py', 'faults/test_param_files.py',
+               'faults/test_runtime_parameters.py', 'faults/test_launch_isolation.py')
 #: Whole simulated runs without a graph (minutes of simulated time each): marked ``slow``, so
 #: ``make test-quick`` leaves them to ``make test``.
 SLOW_TESTS = ('scenarios/test_paper_scenarios.py', 'estimation/test_mekf.py',
@@ -59,7 +63,10 @@ REALTIME_MODULES = ('hil/test_emulated_',)
 #: Graphs paced by the wall clock that use little CPU: they may run beside a real-time module.
 PACED_MODULES = ('drivers/test_sabertooth_node.py', 'drivers/test_sensor_link_node.py',
                  'graph/test_executor.py', 'graph/test_conversions.py',
-                 'estimation/test_estimator_node.py', 'graph/test_controller_node.py')
+                 'estimation/test_estimator_node.py', 'graph/test_controller_node.py',
+                 'faults/test_controller_faults.py', 'faults/test_plant_safety.py',
+                 'faults/test_sabertooth_safety.py', 'faults/test_runtime_parameters.py',
+                 'faults/test_shutdown.py')
 #: Modules that load the machine (lockstep graphs, whole runs, builds, lint): they share it
 #: with each other, not with a real-time module.
 HEAVY_MODULES = (DDS_MODULES + tuple(t.split('::')[0] for t in SLOW_TESTS)

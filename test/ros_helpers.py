@@ -70,19 +70,14 @@ def wait_for(predicate, timeout_s, period_s=0.01):
     return bool(predicate())
 
 
-class OutputNode:
-    """A node process (``python -m module --ros-args ...``) whose stdout and stderr threads
-    collect while it runs (for tests that read the log as it happens)."""
+class CollectingProcess:
+    """A child process whose stdout and stderr threads collect while it runs (for tests that
+    read the log as it happens)."""
 
-    def __init__(self, module, *params, params_file=None, ros_args=()):
-        cmd = [sys.executable, '-m', module, '--ros-args']
-        if params_file:
-            cmd += ['--params-file', str(params_file)]
-        cmd += list(ros_args)
-        for prm in params:
-            cmd += ['-p', prm]
+    def __init__(self, cmd, **popen):
+        self.cmd = cmd
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True)
+                                     text=True, **popen)
         self.out, self.err = [], []
         self._threads = [threading.Thread(target=self._pump, args=(stream, lines), daemon=True)
                          for stream, lines in ((self.proc.stdout, self.out),
@@ -128,6 +123,19 @@ class OutputNode:
                 self.proc.wait(10)
         self._join()
         return self.proc.returncode
+
+
+class OutputNode(CollectingProcess):
+    """A node process (``python -m module --ros-args ...``) whose output collects as it runs."""
+
+    def __init__(self, module, *params, params_file=None, ros_args=()):
+        cmd = [sys.executable, '-m', module, '--ros-args']
+        if params_file:
+            cmd += ['--params-file', str(params_file)]
+        cmd += list(ros_args)
+        for prm in params:
+            cmd += ['-p', prm]
+        super().__init__(cmd)
 
 
 class Probe:

@@ -3,8 +3,9 @@
 * pure cores import no rclpy and no ROS message package (only ``nodes`` modules may);
 * the plant never depends on a control law: importing every sim_plant core module loads no
   ``attitude_control.laws`` module;
-* no cycles between packages: attitude_control and testbed_drivers import no other suite
-  package, sim_plant imports only attitude_control's quaternion and validation modules.
+* no cycles between packages: testbed_common imports no other suite package;
+  attitude_control and testbed_drivers import only testbed_common, sim_plant only
+  testbed_common and attitude_control's quaternion and validation modules.
 """
 import ast
 import os
@@ -15,7 +16,8 @@ import sys
 import pytest
 
 SRC = pathlib.Path(__file__).resolve().parents[1] / 'src'
-PACKAGES = ('attitude_control', 'sim_plant', 'testbed_drivers', 'testbed_bringup')
+PACKAGES = ('attitude_control', 'sim_plant', 'testbed_drivers', 'testbed_bringup',
+            'testbed_common')
 ROS = ('rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'nav_msgs', 'diagnostic_msgs',
        'std_srvs', 'trajectory_msgs', 'rosgraph_msgs', 'builtin_interfaces', 'launch',
        'launch_ros', 'rcl_interfaces')
@@ -54,7 +56,7 @@ def is_node_module(modname):
     return 'nodes' in parts or modname in ADAPTERS
 
 
-@pytest.mark.parametrize('package', PACKAGES[:3])
+@pytest.mark.parametrize('package', PACKAGES[:3] + ('testbed_common',))
 def test_cores_do_not_import_ros(package):
     bad = []
     for path, mod in modules(package):
@@ -87,9 +89,11 @@ def test_bag_tools_are_pure():
 
 def test_package_dependencies_have_no_cycles():
     allowed = {
-        'attitude_control': set(),
-        'testbed_drivers': set(),
-        'sim_plant': {'attitude_control.quaternion', 'attitude_control.validation'},
+        'testbed_common': set(),
+        'attitude_control': {'testbed_common'},
+        'testbed_drivers': {'testbed_common'},
+        'sim_plant': {'testbed_common', 'attitude_control.quaternion',
+                      'attitude_control.validation'},
     }
     bad = []
     for package, ok in allowed.items():

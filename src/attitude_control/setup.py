@@ -36,8 +36,8 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'controller = attitude_control.nodes.controller_node:main',
-            'estimator = attitude_control.nodes.estimator_node:main',
+            'controller = attitude_control.nodes.entry:controller',
+            'estimator = attitude_control.nodes.entry:estimator',
         ],
     },
 )

@@ -8,7 +8,9 @@
   <license>Apache-2.0</license>
 
   <exec_depend>attitude_control</exec_depend>
+  <exec_depend>testbed_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

@@ -35,7 +35,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'plant = sim_plant.nodes.plant_node:main',
+            'plant = sim_plant.nodes.entry:plant',
         ],
     },
 )

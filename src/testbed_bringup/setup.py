@@ -44,7 +44,7 @@ setup(
             'testbed-play = testbed_bringup.nodes.bag_player:main',
             'testbed-evaluate = testbed_bringup.evaluate_cli:main',
             'testbed-replay = testbed_bringup.replay_cli:main',
-            'emulated_hardware = testbed_bringup.nodes.emulated_hardware:main',
+            'emulated_hardware = testbed_bringup.nodes.entry:emulated_hardware',
         ],
     },
 )

@@ -35,9 +35,9 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'sensor_link_driver = testbed_drivers.nodes.sensor_link_driver:main',
+            'sensor_link_driver = testbed_drivers.nodes.entry:sensor_link_driver',
             'virtual_sensor_mcu = testbed_drivers.emulators.virtual_mcu:main',
-            'sabertooth_driver = testbed_drivers.nodes.sabertooth_driver:main',
+            'sabertooth_driver = testbed_drivers.nodes.entry:sabertooth_driver',
             'virtual_sabertooth = testbed_drivers.emulators.virtual_sabertooth:main',
         ],
     },

@@ -58,7 +58,8 @@ def test_a_changed_gain_fails_the_replay(name, param, factor):
 
 def test_wrong_parameter_name_and_missing_parameters_are_clear_errors(tmp_path):
     with open_bag(DATA / 'smc_fig1_bag') as bag:
-        with pytest.raises(Exception, match="unknown controller parameter 'controller.lamda'"):
+        with pytest.raises(Exception,
+                           match='controller.lamda: unknown parameter of attitude_controller'):
             replay(bag, overrides={'controller.lamda': 1.0})
         bag.custom_data = {}
         with pytest.raises(ReplayError, match='no recorded controller parameters'):
@@ -138,5 +139,5 @@ def test_parameter_file_reads_flat_as_rcl_does(tmp_path):
     assert read_params_file(write_params_file(tmp_path / 'w.yaml', 'n', flat), 'n') == flat
     (tmp_path / 'wild.yaml').write_text("'/**':\n  ros__parameters:\n    use_sim_time: true\n")
     assert read_params_file(tmp_path / 'wild.yaml', 'anything') == {'use_sim_time': True}
-    with pytest.raises(ConfigError, match='c.yaml: no sim_plant: ros__parameters section'):
+    with pytest.raises(ConfigError, match='c.yaml: no ros__parameters section for sim_plant'):
         read_params_file(path, 'sim_plant')

@@ -116,7 +116,9 @@ def assert_same_estimates(fast, ref):
 
 
 def step_both(fast, ref, meas, reference, t=0.0):
-    got = fast.compute(t, meas, reference)
+    # the kernel against the Python path, both before the law's inertia-set projection
+    # (Estimators.keep_in_set, the same code after either; test/core/test_inertia_set.py)
+    got = fast._compute(t, meas, reference, fast.estimators)
     want = ref._compute_python(t, meas, reference)
     assert_same(got, want)
     assert_same_estimates(fast, ref)

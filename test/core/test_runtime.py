@@ -52,12 +52,17 @@ def test_estop_and_disarm_give_zero_volts():
     rt = runtime(auto_arm=True)
     feed(rt, 0.0)
     assert rt.step(0.0).computed
-    rt.set_estop(True)
+    rt.set_estop(True, now_steady=100.0)
     r = rt.step(0.01)
     assert r.state == 'estop' and not r.e_a.any()
-    assert rt.arm(True, 0.01) == (False, 'e-stop is active')
-    rt.set_estop(False)
-    assert rt.step(0.01).state == 'disarmed'
+    assert rt.arm(True, 0.01) == (False, 'e-stop is active (reset it with ~/reset_estop first)')
+    rt.set_estop(False, now_steady=100.1)            # a false alone does not clear the latch
+    assert rt.step(0.01).state == 'estop' and not rt.arm(True, 0.01)[0]
+    ok, text = rt.reset_estop(now_steady=100.5)      # a true arrived 0.5 s ago: refused
+    assert not ok and 'release' in text and rt.step(0.01).state == 'estop'
+    assert rt.reset_estop(now_steady=101.0)[0]       # 1 s after the last true: cleared
+    assert rt.step(0.01).state == 'disarmed' and not rt.step(0.01).e_a.any()
+    assert rt.counters['estop_true_received'] == 1 and rt.counters['estop_false_ignored'] == 1
     assert rt.arm(True, 0.01)[0]
     rt.arm(False, 0.01)
     assert not rt.step(0.01).e_a.any()
@@ -67,10 +72,13 @@ def test_bad_input_faults_and_counts():
     rt = runtime(auto_arm=True)
     feed(rt, 0.0)
     rt.step(0.0)
-    rt.on_bad_input('imu/data', 'orientation[0] is not finite (nan)')
+    keys = set(rt.rejected)
+    for _ in range(50):                              # one counter per topic and cause
+        rt.on_bad_input('imu/data', 'orientation[0] is not finite (nan)', 'non_finite')
     r = rt.step(0.0)
     assert r.state == 'fault' and 'bad input on imu/data' in r.fault and not r.e_a.any()
-    assert rt.rejected == {'imu/data: orientation[0] is not finite': 1}
+    assert set(rt.rejected) == keys and rt.rejected[('imu/data', 'non_finite')] == 50
+    assert sum(rt.rejected.values()) == 50 and rt.counters['faults'] == 1
 
 
 def test_wheel_overspeed_faults():

@@ -133,9 +133,14 @@ def test_gate_states_in_order_of_priority():
     assert gate.output(0.1) == ((1.0, 2.0, 3.0), 'ok')
     assert gate.output(0.3)[1] == 'command stale'
     gate.accept([1, 2, 3], 0.3)
-    gate.set_estop(True)
-    assert gate.output(0.31)[1] == 'estop'
-    gate.set_estop(False)
+    gate.writers_conflict = True
+    assert gate.output(0.305)[1] == 'more than one publisher on wheels/voltage_cmd'
+    gate.latch.message(True, 0.3)
+    assert gate.output(0.31)[1] == 'estop'          # the e-stop first
+    gate.latch.message(False, 0.31)
+    assert gate.output(0.31)[1] == 'estop'          # false does not clear it
+    assert gate.latch.reset(2.0)[0]
+    gate.writers_conflict = False
     gate.link_restored()
     assert gate.output(0.32)[1] == 'waiting for a fresh command'
     assert gate.age_s(0.32) == math.inf
@@ -191,15 +196,27 @@ def test_stale_command_goes_to_zero():
     assert emu.events[-1][4] == 'command'
 
 
-def test_estop_forces_zero_until_cleared():
+def test_estop_forces_zero_until_reset():
     core, emu, port, clock = make()
     run(core, clock, 0.05)
-    core.set_estop(True)
+    core.set_command([2.0, 2.0, 2.0])
+    run(core, clock, 0.02)
+    assert emu.output_value(128, 1) != 0
+    assert core.on_estop(True) == 'latched'
+    assert all(v == 0 for v in emu.values.values())     # written at once, not next period
     core.set_command([2.0, 2.0, 2.0])
     run(core, clock, 0.05)
     assert all(v == 0 for v in emu.values.values())
     assert core.status()[0] == 1
-    core.set_estop(False)
+    assert core.on_estop(False) == 'false'               # recorded, not cleared
+    core.set_command([2.0, 2.0, 2.0])
+    run(core, clock, 0.05)
+    assert all(v == 0 for v in emu.values.values())
+    clock.t += 1.0                                       # no true for over 1 s
+    ok, message = core.reset_estop()
+    assert ok and message.startswith('e-stop cleared')
+    run(core, clock, 0.02)
+    assert all(v == 0 for v in emu.values.values())     # the old command is not resumed
     core.set_command([2.0, 2.0, 2.0])
     run(core, clock, 0.02)
     assert emu.output_value(128, 1) != 0

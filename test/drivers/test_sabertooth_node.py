@@ -59,6 +59,7 @@ class Peer:
         self._stop = threading.Event()
         self._cmd_lock = threading.Lock()
         self._command = None
+        self._reset = None
         self._spin = threading.Thread(target=self._spin_loop, daemon=True)
         self._spin.start()
         self._pubt = threading.Thread(target=self._pub_loop, daemon=True)
@@ -97,6 +98,16 @@ class Peer:
 
     def estop(self, active):
         self.estop_pub.publish(self.Bool(data=active))
+
+    def reset_estop(self, name='/sabertooth_driver/reset_estop', timeout_s=10.0):
+        """Call the driver's ~/reset_estop; the Trigger response."""
+        from std_srvs.srv import Trigger
+        if self._reset is None:
+            self._reset = self.node.create_client(Trigger, name)
+        assert self._reset.wait_for_service(timeout_s), name
+        fut = self._reset.call_async(Trigger.Request())
+        assert wait_for(fut.done, timeout_s), f'no response from {name}'
+        return fut.result()
 
     def last_diag(self):
         return self.diag[-1] if self.diag else None
@@ -217,12 +228,22 @@ def test_missing_device_stream_diagnostics_pull_cable_and_reconnect(peer, link):
         # 6. A fresh command resumes.
         peer.command = [3.0, -4.0, 5.0]
         assert wait_for(lambda: near(emu, EXPECTED), 10.0)
-        # 7. E-stop (transient local) stops the wheels until cleared.
+        # 7. E-stop (transient local) latches the wheels at 0 V; false does not clear it,
+        # ~/reset_estop does (once no true arrived for 1 s), then commands apply again.
         peer.estop(True)
         assert wait_for(lambda: zeros(emu), 5.0)
         t0 = time.monotonic()
-        assert wait_for(lambda: any(x[3]['estop'] == 'true' for x in peer.diag_since(t0)), 5.0)
+        assert wait_for(lambda: any(x[3]['estop'] == 'latched' for x in peer.diag_since(t0)),
+                        5.0)
+        # a transient-local message reaches both e-stop subscriptions: counted once
+        assert [x[3]['estop_true_received'] for x in peer.diag_since(t0)
+                if x[3]['estop'] == 'latched'][0] == '1'
         peer.estop(False)
+        t0 = time.monotonic()
+        assert wait_for(lambda: any(int(x[3]['estop_false_ignored']) >= 1
+                                    for x in peer.diag_since(t0)), 5.0)
+        assert zeros(emu) and peer.last_diag()[3]['estop'] == 'latched'
+        assert wait_for(lambda: peer.reset_estop().success, 20.0, period_s=0.2)
         assert wait_for(lambda: near(emu, EXPECTED), 5.0)
         assert drv.proc.poll() is None
     finally:

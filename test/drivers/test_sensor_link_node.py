@@ -433,5 +433,6 @@ def test_bad_configuration_stops_with_parameter_name(param, name):
     proc = subprocess.run(driver_cmd('port:=/nonexistent/sensors', param), capture_output=True,
                           text=True, timeout=STARTUP_S)
     out = proc.stdout + proc.stderr
-    assert proc.returncode == 1, out
-    assert f'bad parameter {name}' in out, out
+    # one fatal line naming the source, the parameter and its rule (the exit code is main's)
+    assert proc.returncode != 0 and 'Traceback' not in out, out
+    assert f'command line: {name}: ' in out and '(rule: ' in out, out

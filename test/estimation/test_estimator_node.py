@@ -213,21 +213,58 @@ def test_estimator_node_tracks_truth_and_reports(peer):
 
 def test_parameters_declared_with_descriptions_and_ranges():
     import rclpy
-    from attitude_control.nodes.estimator_node import EstimatorNode, PARAMETERS
+    from rclpy.parameter import Parameter
+    from attitude_control.estimation.parameters import SCHEMA
+    from attitude_control.nodes.estimator_node import EstimatorNode
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)
     try:
         node = EstimatorNode(context=ctx)
         try:
-            for name in PARAMETERS:
+            assert all(node.has_parameter(name) for name in SCHEMA.params)
+            for name, p in SCHEMA:
                 d = node.describe_parameter(name)
-                assert d.description and d.read_only
-                if isinstance(PARAMETERS[name][0], float):
-                    assert len(d.floating_point_range) == 1
+                assert d.description.startswith(p.description) and d.read_only, name
+                if p.unit:
+                    assert d.description.endswith(f'[{p.unit}]'), name
+                assert d.additional_constraints == p.rule(), name
+                if p.kind == 'double' and p.ge is not None and p.le is not None:
+                    (r,) = d.floating_point_range
+                    assert (r.from_value, r.to_value) == (p.ge, p.le), name
+                if p.kind == 'integer':
+                    (r,) = d.integer_range
+                    assert (r.from_value, r.to_value) == (p.ge, p.le), name
+            assert node.parameters.values == SCHEMA.defaults()
             assert node.get_parameter('frame_id').value == 'imu_link'
             assert node.filter.p.gyro_noise_density_rad_s_sqrtHz == pytest.approx(
                 0.03 * math.pi / 180.0)
+            assert node.checks.limits.gyro_max_rad_s == 20.0
+            assert node.gyro_var == pytest.approx((0.03 * math.pi / 180.0) ** 2 * 50.0)
+            # read-only: a run-time change is refused and changes nothing
+            result = node.set_parameters([Parameter('gravity_m_s2', value=9.8)])[0]
+            assert not result.successful
+            assert node.get_parameter('gravity_m_s2').value == 9.80665
+            assert node.filter.p.gravity_m_s2 == 9.80665
         finally:
             node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_schema_defaults_are_the_lab_file_values():
+    """config/estimator.yaml's section matches the node in any namespace, names only schema
+    parameters, and every value it sets is the built-in default (the file documents them)."""
+    import yaml
+    from attitude_control.estimation.parameters import SCHEMA
+    from testbed_common.parameters import files
+    assert list(yaml.safe_load(PARAMS.read_text())) == ['/**/estimator']
+    for fqn in ('/estimator', '/tb1/estimator'):
+        assert files.file_sections(str(PARAMS), fqn)
+    given = files.node_values([str(PARAMS)], '/estimator')
+    assert set(given) <= set(SCHEMA.params)
+    values, _ = SCHEMA.resolve(given, {n: str(PARAMS) for n in given})
+    defaults = SCHEMA.defaults()
+    for name, value in given.items():
+        assert type(value) is type(defaults[name]), name      # floats written as floats
+        assert values[name] == defaults[name], name
+    assert values == defaults

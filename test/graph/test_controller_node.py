@@ -19,7 +19,7 @@ import pytest
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool, Float64MultiArray
-from std_srvs.srv import SetBool
+from std_srvs.srv import SetBool, Trigger
 
 from attitude_control import quaternion as Q
 from attitude_control.nodes import topics
@@ -161,6 +161,10 @@ def arm(probe, on=True):
     return probe.call(SetBool, topics.ARM_SERVICE, SetBool.Request(data=on))
 
 
+def reset_estop(probe):
+    return probe.call(Trigger, f'/{NODE}/reset_estop', Trigger.Request())
+
+
 def rearm_and_resume(probe):
     """Arming succeeds and commands with volts follow. Polled: good inputs may still be on
     their way, and a stall of the feeder past TIMEOUT right after arming would latch 0 V
@@ -188,7 +192,7 @@ def diag_rejections(probe, since, topic):
         for s in msg.status:
             if r > since and s.name == NODE and s.level == b'\x02':
                 out += [int(kv.value) for kv in s.values
-                        if kv.key.startswith(f'rejected {topic}: ')]
+                        if kv.key.startswith(f'rejected {topic} ') and int(kv.value)]
     return out
 
 
@@ -235,14 +239,22 @@ def test_estop_gives_zero_on_the_next_cycle_and_needs_rearm(graph):
     # wall clock, against gross delays only (the order below is the check): 100 periods, for
     # the documented one (loaded, this machine took up to 5 periods to deliver both messages)
     assert t_zero - t0 <= 100 * PERIOD, t_zero - t0
-    taken = first_status(probe, 'estop', 'true', t0_ns)
+    taken = first_status(probe, 'estop', 'latched', t0_ns)
     wait_until(lambda: len(periods(probe, taken)) >= SETTLE, WAIT_S, what='periods after')
     assert not [s for s, nz in periods(probe, taken) if nz], 'a period with volts after e-stop'
     assert not nonzero_after(probe, t_zero)
     assert not arm(probe).success                  # refused while the e-stop is active
-    t_clear = time.time_ns()
-    feeder.estop_pub.publish(Bool(data=False))
-    cleared = first_status(probe, 'estop', 'false', t_clear)
+    t_false = time.time_ns()
+    feeder.estop_pub.publish(Bool(data=False))     # a false alone clears nothing
+    wait_until(lambda: [v for st, _, v in statuses(probe) if st > t_false
+                        and v.get('estop_false_ignored', '0') != '0'], WAIT_S,
+               what='false counted')
+    assert not arm(probe).success and statuses(probe)[-1][2]['estop'] == 'latched'
+    # the operator's reset, at least 1 s after the last true (refused before: see test/core)
+    reset = wait_until(lambda: (r := reset_estop(probe)).success and r, WAIT_S, period=0.5,
+                       what='reset_estop accepted')
+    assert 'cleared' in reset.message
+    cleared = first_status(probe, 'estop', 'clear', t_false)
     wait_until(lambda: len(periods(probe, cleared)) >= SETTLE, WAIT_S, what='periods after')
     assert not nonzero_after(probe, t_zero)         # cleared, but still disarmed
     rearm_and_resume(probe)
@@ -341,7 +353,7 @@ BAD_PARAMS = {
         {'controller.J_hat0_kg_m2': '[1.0,0.0,0.0,0.0,1.0,0.0,0.0,0.0,-1.0]'},
         'controller.J_hat0_kg_m2'),
     'negative_gain_vector': ({'controller.K_N_m_s_per_rad': '[4.0,-4.0,4.0]'},
-                             'controller.K_N_m_s_per_rad[1]'),
+                             'controller.K_N_m_s_per_rad'),
     'unknown_law': ({'controller.type': 'lqr'}, 'controller.type'),
     'realtime_priority_out_of_range': ({'realtime_priority': '120'}, 'realtime_priority'),
 }

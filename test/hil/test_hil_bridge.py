@@ -35,7 +35,7 @@ class Line:
 
 def _emulated_sim_values():
     doc = yaml.safe_load((CONFIG / 'emulated_hardware.yaml').read_text())
-    flat = flat_parameters(doc['emulated_hardware']['ros__parameters'])
+    flat = flat_parameters(doc['/**/emulated_hardware']['ros__parameters'])
     return {k: v for k, v in flat.items() if k in ros_params.PARAMETERS}
 
 

@@ -49,7 +49,7 @@ def flat_yaml():
             out.update(flatten(v, f'{prefix}{k}.') if isinstance(v, dict)
                        else {f'{prefix}{k}': v})
         return out
-    return flatten(yaml.safe_load(PARAMS.read_text())['sim_plant']['ros__parameters'])
+    return flatten(yaml.safe_load(PARAMS.read_text())['/**/sim_plant']['ros__parameters'])
 
 
 class Peer:
@@ -130,6 +130,21 @@ class Peer:
 
     def estop(self, active):
         self.pub_estop.publish(self.Bool(data=bool(active)))
+
+    def reset_estop(self, timeout_s=30.0):
+        """Call /sim_plant/reset_estop until it succeeds (refused within 1 s of a true)."""
+        from std_srvs.srv import Trigger
+        client = self.node.create_client(Trigger, '/sim_plant/reset_estop')
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if client.wait_for_service(timeout_sec=1.0):
+                fut = client.call_async(Trigger.Request())
+                while not fut.done() and time.monotonic() < deadline:
+                    time.sleep(0.01)
+                if fut.done() and fut.result().success:
+                    return fut.result()
+            time.sleep(0.3)
+        raise AssertionError('/sim_plant/reset_estop never succeeded')
 
     def get(self, name):
         with self.lock:
@@ -340,8 +355,12 @@ def test_realtime_holds_commands_zero_after_timeout_and_estop(peer):
         speeds_up()
         peer.estop(True)
         slows_down()
-        assert wait_for(lambda: peer.diag_values().get('estop') == 'true', REACT_S)
-        peer.estop(False)
+        assert wait_for(lambda: peer.diag_values().get('estop') == 'latched', REACT_S)
+        peer.estop(False)                       # a false alone clears nothing
+        assert wait_for(lambda: peer.diag_values().get('estop_input') == 'released', REACT_S)
+        slows_down()
+        assert peer.diag_values().get('estop') == 'latched'
+        peer.reset_estop()                      # the operator's reset
         speeds_up()
         # bytes that are not a Float64MultiArray: rejected and counted, 0 V, node alive
         mode['send'] = 'bytes'
@@ -377,7 +396,7 @@ def test_realtime_holds_commands_zero_after_timeout_and_estop(peer):
 
 def write_params(tmp_path, name, **changes):
     data = yaml.safe_load(PARAMS.read_text())
-    prm = data['sim_plant']['ros__parameters']
+    prm = data['/**/sim_plant']['ros__parameters']
     for key, value in changes.items():
         node = prm
         *path, last = key.split('__')
@@ -400,15 +419,15 @@ def test_bad_parameters_refuse_to_start(tmp_path):
         (write_params(tmp_path, 'imu_rate', sensors__imu_rate_hz=150.0),
          'sensors.imu_rate_hz', 'integer multiple'),
     ]
-    procs = [(run_plant(params_file=path), name, text) for path, name, text in cases]
-    for proc, name, text in procs:
+    procs = [(run_plant(params_file=path), path, name, text) for path, name, text in cases]
+    for proc, path, name, text in procs:
         try:
             rc = proc.wait(STARTUP_S)
         finally:
             proc.stop()
         err = ''.join(proc.err)
         assert rc == 2, proc.output
-        assert f'ROS parameters: {name}: ' in err and text in err, err
+        assert f'{path}: {name}: ' in err and text in err, err   # file, key and rule
         assert 'Traceback' not in proc.output
 
 

@@ -24,7 +24,7 @@ FIG6 = REPO / 'config' / 'scenarios' / 'fig6.yaml'
 
 
 def yaml_values(**over):
-    values = flat_parameters(yaml.safe_load(YAML.read_text())['sim_plant']['ros__parameters'])
+    values = flat_parameters(yaml.safe_load(YAML.read_text())['/**/sim_plant']['ros__parameters'])
     values.update({k.replace('__', '.'): v for k, v in over.items()})
     return values
 
@@ -261,10 +261,13 @@ def test_lockstep_estop_applies_zero_until_cleared():
     rt = SimRuntime(ideal())
     _, wall = start_lockstep(rt)
     assert rt.command([5.0, 5.0, 5.0], wall).snapshot.e_applied_V == (5.0, 5.0, 5.0)
-    assert rt.set_estop(True) and not rt.set_estop(True)
+    assert rt.set_estop(True, 0.0) and not rt.set_estop(True, 0.0)
     assert rt.command([5.0, 5.0, 5.0], wall).snapshot.e_applied_V == ZERO_V
-    assert rt.state_text() == 'e-stop' and rt.status(wall)[0] == 1
-    assert rt.set_estop(False)
+    assert rt.state_text() == 'e-stop' and rt.status(wall)[0] >= 1
+    assert not rt.set_estop(False, 0.1) and rt.estop          # a false clears nothing
+    assert rt.command([5.0, 5.0, 5.0], wall).snapshot.e_applied_V == ZERO_V
+    assert not rt.reset_estop(0.5)[0] and rt.estop            # < 1 s after the last true
+    assert rt.reset_estop(1.5)[0] and not rt.estop
     assert rt.command([5.0, 5.0, 5.0], wall).snapshot.e_applied_V == (5.0, 5.0, 5.0)
 
 
@@ -298,10 +301,14 @@ def test_realtime_commands_do_not_step_and_estop_zeroes():
     for _ in range(5):
         assert rt.command([2.0, 2.0, 2.0], 0.001).snapshot is None
     assert rt.k == 0
-    rt.set_estop(True)
+    rt.set_estop(True, 0.0)
     assert rt.realtime_tick(0.01).e_applied_V == ZERO_V
-    rt.set_estop(False)
-    assert rt.realtime_tick(0.02).e_applied_V == (2.0, 2.0, 2.0)
+    rt.set_estop(False, 0.01)
+    assert rt.realtime_tick(0.02).e_applied_V == ZERO_V      # latched: false clears nothing
+    assert rt.reset_estop(1.5)[0]
+    assert rt.realtime_tick(0.021).e_applied_V == ZERO_V     # the old command is forgotten
+    rt.command([2.0, 2.0, 2.0], 0.022)
+    assert rt.realtime_tick(0.023).e_applied_V == (2.0, 2.0, 2.0)
     rt.command([1.0], 0.021)                            # malformed: 0 V held
     assert rt.realtime_tick(0.03).e_applied_V == ZERO_V
 

@@ -5,6 +5,10 @@ A YAML file (or the controller node's ROS parameters) goes through
 :class:`~attitude_control.validation.Section`, so each error names the file, the key and the rule.
 Keys carry their SI unit in the name (``K_N_m_s_per_rad``, ``phi_rad_s``).
 """
+import math
+
+import numpy as np
+
 from . import trajectories as T
 from .laws.actuator import ActuatorModel
 from .laws.adaptation import AdaptationParams
@@ -77,7 +81,12 @@ def controller_config(sec, period_s, actuator_defaults=None, J_hat0_default=None
         s_gate=sec.number('s_gate_rad_s', default=0.1, gt=0.0),
         freeze_on_saturation=sec.boolean('freeze_on_saturation', default=True),
         min_diag_fraction=sec.number('min_diag_fraction', default=0.01, gt=0.0, lt=1.0),
-        decorrelated_regressor=sec.boolean('decorrelated_regressor', default=False))
+        decorrelated_regressor=sec.boolean('decorrelated_regressor', default=False),
+        J_hat_max=sec.number('J_hat_max_kg_m2', gt=0.0) or math.inf)    # absent: no bound
+    if adaptation.J_hat_max < float(np.max(np.diag(J_hat0))):
+        sec.fail('J_hat_max_kg_m2', f'must be at least the largest diagonal element of '
+                 f'J_hat0_kg_m2 ({float(np.max(np.diag(J_hat0))):g}), got '
+                 f'{adaptation.J_hat_max:g}')
     pd = PDGains(K_p=sec.vector('K_p_N_m', default=8.0, positive=True),
                  K_d=sec.vector('K_d_N_m_s_per_rad', default=8.0, positive=True), lam=lam)
     disturbance_estimation = sec.boolean('disturbance_estimation', default=True)

@@ -5,10 +5,14 @@ period; it returns the voltages to publish (always finite, 0 V whenever the inpu
 trusted), the reference and the telemetry. Times are on one *control clock* chosen by the node:
 the simulated time (input stamps) with use_sim_time, the steady clock otherwise.
 
-Safety (docs/interfaces.md, "Safe state"): 0 V when disarmed, on e-stop, when an input is older
-than ``input_timeout_s``, after a malformed or non-finite input, and when a wheel is faster than
-``wheel_speed_limit_rad_s``. Every fault disarms and stays latched until :meth:`arm` succeeds,
-which needs fresh, valid inputs and no e-stop.
+Safety (docs/safety.md): 0 V when disarmed, on e-stop, when an input is older than
+``input_timeout_s``, after a rejected input (malformed, non-finite, implausible, a stamp out of
+order), when a wheel is faster than ``wheel_speed_limit_rad_s``, and on a fault the node
+reports (:meth:`ControllerRuntime.external_fault`: a stopped clock, a second command
+publisher). Every fault disarms and stays until :meth:`arm` succeeds, which needs fresh, valid
+inputs and no e-stop. The e-stop latches on ``true`` and is cleared only by
+:meth:`reset_estop`. The inertia estimate stays in a configured set whatever the inputs
+(:meth:`~attitude_control.laws.adaptation.Estimators.keep_in_set`).
 """
 from dataclasses import dataclass, field
 import math
@@ -17,9 +21,17 @@ import numpy as np
 
 from . import quaternion as Q
 from .error_kinematics import euler_errors_321, tracking_error
+from .input_checks import CAUSES
 from .laws import Measurement
 
 ZERO = np.zeros(3)
+#: An e-stop reset is refused while a ``true`` arrived less than this ago (steady clock), s: a
+#: source must repeat ``true`` at 2 Hz or more while it is active.
+ESTOP_HOLD_S = 1.0
+#: The topics whose rejections are counted (one counter per topic and cause: a fixed key set).
+TOPICS = ('imu/data', 'wheels/state')
+#: Longest fault text kept (the diagnostics stay small whatever a message contained).
+FAULT_TEXT_MAX = 240
 
 
 @dataclass
@@ -89,11 +101,17 @@ class ControllerRuntime:
         self.wheels = _Input()
         self.armed = False
         self.estop = False
+        self.estop_last_true = None        # steady time of the last estop true, s
         self.fault = ''
         self.t_traj0 = None
         self.ticks = 0
         self._auto_armed = False
-        self.rejected = {}
+        #: rejected inputs per (topic, cause) and the other counters: a fixed key set
+        self.rejected = {(topic, cause): 0 for topic in TOPICS for cause in CAUSES}
+        self.counters = {'faults': 0, 'time_base_restarts': 0,
+                         'estop_true_received': 0, 'estop_false_ignored': 0,
+                         'parameter_changes': 0}
+        self.last_rejection = ''
 
     # --- inputs -------------------------------------------------------------------------
     def on_attitude(self, t, q, omega, stamp=None):
@@ -104,17 +122,49 @@ class ControllerRuntime:
         """A checked wheels/state sample (Omega rad/s relative to the body) at time t."""
         self.wheels = _Input(Omega, t, stamp)
 
-    def on_bad_input(self, topic, reason):
-        """A rejected message: counted, and a fault (0 V, disarm) if it was not a stamp issue."""
-        key = f'{topic}: {reason.split(" (")[0]}'
+    def on_bad_input(self, topic, reason, cause='malformed'):
+        """A rejected message: counted by topic and cause, and a fault (0 V, disarm)."""
+        key = (topic, cause) if (topic, cause) in self.rejected else (topic, 'malformed')
         self.rejected[key] = self.rejected.get(key, 0) + 1
+        self.last_rejection = _clip(f'{topic}: {reason}')
         self._set_fault(f'bad input on {topic}: {reason}')
 
-    def set_estop(self, active):
-        """E-stop on (0 V, disarmed) or off (stays disarmed until armed)."""
-        self.estop = bool(active)
-        if self.estop:
+    def forget_inputs(self):
+        """A new time base (a restarted plant): the inputs held so far are dropped, so arming
+        needs fresh ones, and the trajectory starts again at the next step (its time origin
+        was on the old base)."""
+        self.attitude = _Input()
+        self.wheels = _Input()
+        self.t_traj0 = None
+        self.counters['time_base_restarts'] += 1
+
+    def external_fault(self, text):
+        """A fault the node detects (a stopped clock, another command publisher): 0 V,
+        disarmed until re-armed."""
+        self._set_fault(text)
+
+    def set_estop(self, active, now_steady=None):
+        """An estop message: ``true`` latches (0 V, disarmed); ``false`` is only counted, the
+        latch stays until :meth:`reset_estop`."""
+        if active:
+            self.estop = True
             self.armed = False
+            self.estop_last_true = now_steady
+            self.counters['estop_true_received'] += 1
+        else:
+            self.counters['estop_false_ignored'] += 1
+
+    def reset_estop(self, now_steady):
+        """The operator's reset: (success, message). Refused while a ``true`` arrived less than
+        :data:`ESTOP_HOLD_S` ago; the controller stays disarmed afterwards (arm again)."""
+        if not self.estop:
+            return True, 'e-stop was not active'
+        last = self.estop_last_true
+        if last is not None and now_steady - last < ESTOP_HOLD_S:
+            return False, (f'e-stop true received {now_steady - last:.2f} s ago: release the '
+                           f'e-stop (stop publishing true) and reset after {ESTOP_HOLD_S:g} s')
+        self.estop = False
+        return True, 'e-stop cleared; the controller is disarmed (call controller/arm)'
 
     # --- services -----------------------------------------------------------------------
     def arm(self, on, t):
@@ -123,7 +173,7 @@ class ControllerRuntime:
             self.armed = False
             return True, 'disarmed'
         if self.estop:
-            return False, 'e-stop is active'
+            return False, 'e-stop is active (reset it with ~/reset_estop first)'
         problem = self._input_problem(t)
         if problem:
             return False, f'cannot arm: {problem}'
@@ -139,10 +189,25 @@ class ControllerRuntime:
         """The trajectory's time origin becomes t."""
         self.t_traj0 = t
 
+    def replace_law(self, law, config=None):
+        """A run-time parameter change: ``law`` (built from the new parameters) takes over at
+        the next step with the estimates of the old one (J_hat, tau_hat and the regressor
+        memory carry over); ``config`` replaces the supervisor settings."""
+        old = getattr(self.law, 'estimators', None)
+        new = getattr(law, 'estimators', None)
+        if old is not None and new is not None:
+            new.a_hat, new.J_hat, new.tau_hat = old.a_hat, old.J_hat, old.tau_hat
+            new._Y_prev, new.updates_refused = old._Y_prev, old.updates_refused
+        self.law = law
+        if config is not None:
+            self.config = config
+        self.counters['parameter_changes'] += 1
+
     # --- the control step ---------------------------------------------------------------
     def _set_fault(self, text):
         if not self.fault:
-            self.fault = text
+            self.fault = _clip(text)
+            self.counters['faults'] += 1
         self.armed = False
 
     def _input_problem(self, t):
@@ -221,6 +286,10 @@ class ControllerRuntime:
             result.J_hat = est.J_hat if est is not None else self.law.J_hat0
             result.tau_hat = est.tau_hat if est is not None else ZERO.copy()
         return result
+
+
+def _clip(text):
+    return text if len(text) <= FAULT_TEXT_MAX else text[:FAULT_TEXT_MAX - 3] + '...'
 
 
 def finite_or_zero(values):

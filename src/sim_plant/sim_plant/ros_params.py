@@ -15,6 +15,7 @@ from fractions import Fraction
 import math
 
 from attitude_control.validation import ConfigError, Section
+from testbed_common.parameters import Param as SchemaParam, Schema
 from .dynamics import PlantParams, PlantState
 from .params import disturbance, initial_state, plant_params
 
@@ -56,7 +57,8 @@ PARAMETERS = {
     'plant.K_G_rad_per_s_V': P([28.053] * 3, 'double_array', 'Motor gains (Eq. 29), rad/(s V)',
                                constraints='3 numbers > 0'),
     'plant.e_max_V': P(40.0, 'double', 'Voltage limit of the drivers: commands are clipped to '
-                       '+-e_max, V', 0.0, 1000.0, constraints='> 0'),
+                       '+-e_max, V (at most 40 V, the largest any supported driver applies)',
+                       1e-3, 40.0),
     'plant.damping': P('relative', 'string', "Back-EMF on the rotor speed 'relative' to the "
                        "body or 'absolute' (paper Eq. 31)", constraints='relative | absolute'),
     # --- initial state
@@ -183,6 +185,19 @@ class SimConfig:
         rate = Fraction(self.control_rate_hz)
         num, den = 1_000_000_000 * rate.denominator, rate.numerator * m
         return (2 * k * num + den) // (2 * den)
+
+
+def _schema():
+    """The plant's :class:`testbed_common.parameters.Schema`, from :data:`PARAMETERS` (the
+    node declares it: descriptors, parameter-file checks, run-time guard)."""
+    params = {}
+    for name, p in PARAMETERS.items():
+        choices = tuple(c.strip() for c in p.constraints.split('|')) \
+            if p.kind == 'string' and '|' in p.constraints else ()
+        params[name] = SchemaParam(p.kind, p.default, p.description, ge=p.lo, le=p.hi,
+                                   choices=choices, settable=not p.read_only,
+                                   check_text='' if choices else p.constraints)
+    return Schema('sim_plant', params)
 
 
 def defaults():
@@ -323,5 +338,8 @@ def check_command_timeout(value, source=SOURCE):
     return sec.number('command_timeout_s', required=True, ge=p.lo, le=p.hi)
 
 
-__all__ = ['ConfigError', 'PARAMETERS', 'SimConfig', 'TIME_MODES', 'check_command_timeout',
-           'defaults', 'load']
+#: The plant node's parameter schema.
+SCHEMA = _schema()
+
+__all__ = ['ConfigError', 'PARAMETERS', 'SCHEMA', 'SimConfig', 'TIME_MODES',
+           'check_command_timeout', 'defaults', 'load']

@@ -15,7 +15,20 @@ Two time modes (``SimConfig.time_mode``):
 
 In both modes a malformed command (not exactly three finite numbers) is rejected, counted by
 cause, and the held command becomes 0 V (in lockstep the period still advances, at 0 V, so the
-loop cannot stall); the e-stop applies 0 V until it is cleared.
+loop cannot stall).
+
+Safety (the contract every node that drives or simulates the wheels follows):
+
+* e-stop latch: :meth:`SimRuntime.set_estop` with true latches it (0 V from the next period on,
+  the held command is forgotten); a false does not clear it, it is only recorded as released.
+  :meth:`SimRuntime.reset_estop` (the node's ``~/reset_estop`` service) clears it, refused while
+  a true arrived less than :data:`ESTOP_HOLD_S` ago (steady clock): an active e-stop source
+  repeats true at >= 2 Hz, so a reset cannot override a source that is still pressed.
+* one writer on ``wheels/voltage_cmd``: the node reports the number of publishers on its
+  command topic (:meth:`SimRuntime.set_command_publishers`, 10 Hz); with more than one, a
+  command is not applied (ignored and counted as ``multiple_writers``: lockstep does not step
+  on it, realtime runs at 0 V) and the status is ERROR. Back to one writer, the next command
+  applies again (the ones before are not: the held command is forgotten at the conflict).
 
 Sensors: the GY-80 model gives ``imu/data_raw`` at ``t_k + j T/m`` (j = 1..m, m =
 ``imu_per_period``; the period is integrated in m pieces of ``substeps/m`` RK4 steps each), the
@@ -27,6 +40,7 @@ from collections import deque
 from dataclasses import dataclass
 from fractions import Fraction
 import math
+import time
 
 import numpy as np
 
@@ -36,6 +50,13 @@ from .sensors import DEG, EncoderModel, GAUSS_T, GY80Model, GY80Params
 
 ZERO_V = (0.0, 0.0, 0.0)
 REJECT_CAUSES = ('wrong_length', 'non_finite', 'not_numbers')
+#: Why a command was ignored (not rejected: it may be well formed).
+IGNORE_CAUSES = ('before_start', 'finished', 'multiple_writers')
+#: A reset of the e-stop is refused while a true arrived less than this ago, s (steady clock).
+ESTOP_HOLD_S = 1.0
+#: Diagnostics message (and its level ERROR) while more than one node publishes commands.
+MULTIPLE_WRITERS_TEXT = ('more than one publisher on wheels/voltage_cmd: commands not applied '
+                         '(0 V)')
 OK, WARN, ERROR = 0, 1, 2
 
 
@@ -87,7 +108,7 @@ class CommandResult:
     accepted: bool
     cause: str = None
     snapshot: Snapshot = None
-    ignored: str = None         # 'before_start' or 'finished' (lockstep)
+    ignored: str = None         # one of IGNORE_CAUSES ('before_start', 'finished': lockstep)
 
 
 class Sensors:
@@ -179,8 +200,16 @@ class SimRuntime:
         self.commands_received = 0
         self.commands_accepted = 0
         self.rejected = {c: 0 for c in REJECT_CAUSES}
-        self.ignored = {'before_start': 0, 'finished': 0}
-        self.estop = False
+        self.ignored = {c: 0 for c in IGNORE_CAUSES}
+        # e-stop latch (see the module docstring)
+        self.estop = False                # latched
+        self.estop_input = 'none'         # last estop message: 'none', 'true' or 'released'
+        self.estop_true_received = 0
+        self.estop_false_ignored = 0
+        self._estop_true_s = None         # steady time of the last true, s
+        # one writer on wheels/voltage_cmd
+        self.command_publishers = 0       # the node's last count
+        self.writer_conflict = False      # more than one publisher
         self.started = False              # t0 published
         self.first_command_seen = False
         self.finished = False
@@ -250,12 +279,59 @@ class SimRuntime:
                         imu_data=imu_data)
 
     # ------------------------------------------------------------------ inputs
-    def set_estop(self, active):
-        """Set or clear the e-stop; True if the state changed."""
-        active = bool(active)
-        changed = active != self.estop
-        self.estop = active
-        return changed
+    def set_estop(self, active, now_s=None):
+        """An ``estop`` message (``now_s``: steady clock, s; default ``time.monotonic()``).
+
+        True latches the e-stop (and forgets the held command, so a reset never resumes an old
+        one); false is only recorded as released (it never clears the latch: see
+        :meth:`reset_estop`). Returns True when this message latched it (it was clear).
+        """
+        if now_s is None:
+            now_s = time.monotonic()
+        if not active:
+            self.estop_false_ignored += 1
+            self.estop_input = 'released'
+            return False
+        self.estop_true_received += 1
+        self.estop_input = 'true'
+        self._estop_true_s = now_s
+        latched = not self.estop
+        self.estop = True
+        self.last_command = None
+        return latched
+
+    def reset_estop(self, now_s):
+        """The operator's reset (``now_s``: steady clock, s); ``(success, message)``.
+
+        Refused while a true arrived less than :data:`ESTOP_HOLD_S` ago (the e-stop source is
+        still active); otherwise the latch is cleared and the next valid command applies.
+        """
+        if not self.estop:
+            return True, 'e-stop was not active'
+        age = now_s - self._estop_true_s
+        if age < ESTOP_HOLD_S:
+            return False, (f'refused: an estop true arrived {age:.3f} s ago (less than '
+                           f'{ESTOP_HOLD_S:g} s): the e-stop source is still active; release '
+                           f'it, then reset')
+        self.estop = False
+        return True, (f'e-stop cleared (last true {age:.3f} s ago); the next valid command '
+                      f'applies')
+
+    def set_command_publishers(self, count):
+        """The number of publishers on ``wheels/voltage_cmd`` (the node counts at 10 Hz).
+
+        Returns 'conflict' when it rises above one (the held command is forgotten), 'resolved'
+        when it is back to one or none, None when nothing changed.
+        """
+        self.command_publishers = int(count)
+        conflict = self.command_publishers > 1
+        if conflict == self.writer_conflict:
+            return None
+        self.writer_conflict = conflict
+        if conflict:
+            self.last_command = None
+            return 'conflict'
+        return 'resolved'
 
     def command(self, data, wall_s):
         """A received ``wheels/voltage_cmd``; in lockstep it advances one period."""
@@ -268,13 +344,18 @@ class SimRuntime:
         if lockstep and self.finished:
             self.ignored['finished'] += 1
             return CommandResult(accepted=False, ignored='finished')
+        if self.writer_conflict:          # which writer sent it is unknown: not applied
+            self.ignored['multiple_writers'] += 1
+            return CommandResult(accepted=False, ignored='multiple_writers')
         volts, cause = parse_command(data)
         if cause is not None:
             self.rejected[cause] += 1
             self.last_command = None
         else:
             self.commands_accepted += 1
-            self.last_command = volts
+            # while latched a command is not held either: a reset never resumes one sent
+            # during the e-stop, the next command after it applies
+            self.last_command = None if self.estop else volts
         result = CommandResult(accepted=cause is None, cause=cause)
         if lockstep:
             self.first_command_seen = True
@@ -282,9 +363,10 @@ class SimRuntime:
         return result
 
     def applied_voltage(self, wall_s):
-        """The voltages the plant holds now: 0 V on e-stop, without a valid command, and (in
-        realtime) once the last command is older than ``command_timeout_s``."""
-        if self.estop or self.last_command is None:
+        """The voltages the plant holds now: 0 V on e-stop, with more than one command writer,
+        without a valid command, and (in realtime) once the last command is older than
+        ``command_timeout_s``."""
+        if self.estop or self.writer_conflict or self.last_command is None:
             return ZERO_V
         if self.cfg.time_mode == 'realtime' and self.command_age_s(wall_s) > \
                 self.command_timeout_s:
@@ -345,7 +427,9 @@ class SimRuntime:
 
     # ------------------------------------------------------------------ status
     def state_text(self):
-        """One word for the diagnostics message."""
+        """A few words for the diagnostics message (its changes publish /diagnostics)."""
+        if self.writer_conflict:
+            return MULTIPLE_WRITERS_TEXT
         if self.finished:
             return 'finished'
         if self.estop:
@@ -359,16 +443,27 @@ class SimRuntime:
         return 'command timeout: 0 V' if self._timed_out else 'running'
 
     def status(self, wall_s):
-        """(level, message, values) for /diagnostics."""
+        """(level, message, values) for /diagnostics.
+
+        The keys are fixed for a configuration (the mode's keys, ``duration_s`` when set): the
+        counters are per cause of REJECT_CAUSES and IGNORE_CAUSES, never built from a
+        message.
+        """
         text = self.state_text()
         level = OK if text in ('stepping', 'running', 'finished') else WARN
+        if self.writer_conflict:
+            level = ERROR
         age = self.command_age_s(wall_s)
         values = {
             'mode': self.cfg.time_mode,
             'sim_time_s': self.plant.t,
             'steps': self.k,
             'finished': self.finished,
-            'estop': self.estop,
+            'estop': 'latched' if self.estop else 'clear',
+            'estop_input': self.estop_input,
+            'estop_true_received': self.estop_true_received,
+            'estop_false_ignored': self.estop_false_ignored,
+            'command_publishers': self.command_publishers,
             'command_age_s': age if math.isfinite(age) else 'none',
             'commands_received': self.commands_received,
             'commands_accepted': self.commands_accepted,

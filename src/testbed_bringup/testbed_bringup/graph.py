@@ -95,18 +95,11 @@ def driver_voltage_limit(files):
     """The Sabertooth driver's ``voltage_limit_v`` (V) from its parameter files (the last file
     that sets it wins, as with ``--params-file``): the controller's e_max must be the limit the
     wheels really get, or its freeze-on-saturation safeguard never sees the clipping."""
-    import yaml
-    limit = None
-    for path in files:
-        with open(path, encoding='utf-8') as fh:
-            data = yaml.safe_load(fh) or {}
-        value = data.get('sabertooth_driver', {}).get('ros__parameters', {}).get(
-            'voltage_limit_v')
-        if value is not None:
-            limit = float(value)
+    from testbed_common.parameters.files import node_values
+    limit = node_values(files, '/sabertooth_driver').get('voltage_limit_v')
     if limit is None:
         raise ValueError(f'voltage_limit_v: not set in {", ".join(files)}')
-    return limit
+    return float(limit)
 
 
 def emulated_ports(folder=None):

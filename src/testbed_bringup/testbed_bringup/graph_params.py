@@ -8,6 +8,9 @@ import math
 import numpy as np
 import yaml
 
+from testbed_common.parameters.files import matches, sections
+from testbed_common.parameters.schema import ParamError
+
 from attitude_control import quaternion as Q
 from attitude_control.validation import ConfigError
 
@@ -55,6 +58,8 @@ def controller_params(sc, auto_arm=True):
         'controller.min_diag_fraction': float(a.min_diag_fraction),
         'controller.disturbance_estimation': bool(c.disturbance_estimation),
         'controller.decorrelated_regressor': bool(a.decorrelated_regressor),
+        'controller.J_hat_max_kg_m2': float(a.J_hat_max) if math.isfinite(a.J_hat_max)
+        else 1e6,
         'controller.K_p_N_m': _list(pd.K_p),
         'controller.K_d_N_m_s_per_rad': _list(pd.K_d),
     }
@@ -123,7 +128,9 @@ def plant_params(sc, time_mode='lockstep', noise=False, seed=0, duration=True):
 
 
 def write_params_file(path, node_name, params):
-    """Write ``{node_name: {ros__parameters: params}}`` (nested at the dots) to ``path``."""
+    """Write ``{/**/node_name: {ros__parameters: params}}`` (nested at the dots) to ``path``:
+    the section matches the node in any namespace (rcl's wildcard), so a namespaced graph
+    gets the same parameters."""
     nested = {}
     for key, value in params.items():
         d = nested
@@ -132,7 +139,7 @@ def write_params_file(path, node_name, params):
             d = d.setdefault(part, {})
         d[parts[-1]] = value
     with open(path, 'w', encoding='utf-8') as f:
-        yaml.safe_dump({node_name: {'ros__parameters': nested}}, f, sort_keys=False)
+        yaml.safe_dump({f'/**/{node_name}': {'ros__parameters': nested}}, f, sort_keys=False)
     return path
 
 
@@ -148,13 +155,18 @@ def flat_parameters(nested, prefix=''):
     return out
 
 
-def read_params_file(path, node_name):
-    """Flat parameters of ``node_name`` in a ROS 2 parameter file (its own section, or the
-    ``/**`` wildcard one); raises ConfigError naming the file when there is none."""
-    with open(path, encoding='utf-8') as f:
-        doc = yaml.safe_load(f) or {}
-    for key in (node_name, f'/{node_name}', '/**', '**'):
-        section = doc.get(key) if isinstance(doc, dict) else None
-        if isinstance(section, dict) and isinstance(section.get('ros__parameters'), dict):
-            return flat_parameters(section['ros__parameters'])
-    raise ConfigError(f'{path}: no {node_name}: ros__parameters section')
+def read_params_file(path, node_name, namespace=''):
+    """Flat parameters a ROS 2 parameter file gives ``node_name`` (in ``namespace``): every
+    section that matches it as rcl matches them (``name``, ``/**/name``, ``/**``), later ones
+    winning; raises ConfigError naming the file when none does."""
+    fqn = f'{namespace.rstrip("/")}/{node_name}' if namespace else f'/{node_name}'
+    try:
+        found = [values for key, values in sections(str(path)) if matches(key, fqn)]
+    except ParamError as exc:
+        raise ConfigError(str(exc)) from None
+    if not found:
+        raise ConfigError(f'{path}: no ros__parameters section for {node_name}')
+    out = {}
+    for values in found:
+        out.update(values)
+    return out

@@ -28,37 +28,30 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-import yaml
 
 from sim_plant.plant import Plant
 from sim_plant.sensors import GY80Model, GY80Params
+from testbed_common.parameters.files import node_values
+from testbed_drivers.sabertooth.parameters import SCHEMA as SABERTOOTH_SCHEMA
+from testbed_drivers.sensor_link.parameters import SCHEMA as SENSOR_LINK_SCHEMA
 from testbed_drivers.emulators.virtual_mcu import VirtualMcuConfig
 from testbed_drivers.sensor_link.gy80 import Gy80Config
 
 SABERTOOTH_NODE = 'sabertooth_driver'
 SENSOR_LINK_NODE = 'sensor_link_driver'
-# the drivers' own defaults (their PARAMETERS tables), used when a file does not set a value
-SABERTOOTH_DEFAULTS = {'wheel_addresses': [128, 128, 129], 'wheel_channels': [1, 2, 1],
-                       'wheel_signs': [1.0, 1.0, 1.0], 'baud': 115200}
-SENSOR_LINK_DEFAULTS = {
-    'gyro_full_scale_dps': 250, 'accel_range_g': 2, 'accel_full_resolution': True,
-    'mag_gain_lsb_per_gauss': 1090, 'gyro_axes': [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
-    'accel_axes': [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0], 'mag_axes': [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
-    'wheel_directions': [1, 1, 1], 'counts_per_revolution': 4096,
-    'mag_hard_iron_t': [0.0, 0.0, 0.0], 'mag_soft_iron': [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0]}
+#: the drivers' own defaults (their schemas), used when a file does not set a value; the
+#: wiring (addresses, channels, signs, encoder directions) has none: the files must give it
+SABERTOOTH_DEFAULTS = SABERTOOTH_SCHEMA.defaults()
+SENSOR_LINK_DEFAULTS = SENSOR_LINK_SCHEMA.defaults()
 
 
 def node_params(files, node_name, defaults):
     """Flat ``{name: value}`` of ``node_name`` from ROS parameter files (later files win).
 
-    Only top-level names of ``ros__parameters`` are read (the drivers use no nested names).
+    Sections are matched as rcl matches them (``name``, ``/**/name``, ``/**``).
     """
     out = dict(defaults)
-    for path in files:
-        with open(path, encoding='utf-8') as f:
-            doc = yaml.safe_load(f) or {}
-        section = (doc.get(node_name) or {}).get('ros__parameters') or {}
-        out.update(section)
+    out.update(node_values(files, f'/{node_name}'))
     return out
 
 

@@ -1,9 +1,60 @@
 """Start the suite's nodes as separate processes from the virtual environment (no ``ros2``
-command needed): ``python -m <module> --ros-args ...`` with the node's parameters file."""
+command needed): ``python -m <module> --ros-args ...`` with the node's parameters file.
+
+Discovery (:func:`discovery_range`, :func:`node_environment`): the launchers (``testbed-launch``
+and ``launch/testbed.launch.py``) give their node processes ``ROS_AUTOMATIC_DISCOVERY_RANGE=
+LOCALHOST`` unless the caller's environment sets the variable or the ``discovery:=`` argument
+says otherwise, so a graph started on the lab PC is not reachable from the rest of the network
+by default (docs/safety.md, "Network exposure").
+"""
 import os
 import signal
 import subprocess
 import sys
+
+#: rcl's variable for how far automatic discovery reaches (ROS 2 Iron and later).
+DISCOVERY_VARIABLE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
+#: The launchers' ``discovery:=`` values -> the variable's value; ``auto`` keeps the caller's
+#: setting and falls back to :data:`DISCOVERY_DEFAULT`.
+DISCOVERY_CHOICES = {'localhost': 'LOCALHOST', 'subnet': 'SUBNET',
+                     'system_default': 'SYSTEM_DEFAULT'}
+DISCOVERY_AUTO = 'auto'
+DISCOVERY_DEFAULT = 'LOCALHOST'
+
+
+def discovery_range(choice=DISCOVERY_AUTO, environ=None):
+    """The ``ROS_AUTOMATIC_DISCOVERY_RANGE`` the node processes get, and why (one line).
+
+    Args:
+        choice: the ``discovery:=`` argument: ``auto`` (or '') keeps a value the environment
+            sets and otherwise gives LOCALHOST; ``localhost``, ``subnet`` or
+            ``system_default`` win over the environment.
+        environ: the caller's environment (default ``os.environ``); not changed.
+
+    Returns ``(value, reason)``; ValueError names a choice that is none of these.
+    """
+    environ = os.environ if environ is None else environ
+    key = (choice or DISCOVERY_AUTO).strip().lower()
+    if key in DISCOVERY_CHOICES:
+        return DISCOVERY_CHOICES[key], f'discovery:={key}'
+    if key != DISCOVERY_AUTO:
+        raise ValueError(f'discovery:={choice!r}: expected one of {DISCOVERY_AUTO}, '
+                         f'{", ".join(DISCOVERY_CHOICES)}')
+    given = environ.get(DISCOVERY_VARIABLE, '').strip()
+    if given:
+        return given, f'{DISCOVERY_VARIABLE} set in the environment'
+    return DISCOVERY_DEFAULT, ('default: this computer only; discovery:=subnet reaches '
+                               'other machines')
+
+
+def node_environment(choice=DISCOVERY_AUTO, environ=None):
+    """A copy of ``environ`` (default ``os.environ``) for the node processes, with the
+    discovery range of :func:`discovery_range`; returns ``(env, value, reason)``."""
+    env = dict(os.environ if environ is None else environ)
+    value, reason = discovery_range(choice, env)
+    env[DISCOVERY_VARIABLE] = value
+    return env, value, reason
+
 
 #: executable name -> module, for the venv path (the console scripts of each setup.py)
 MODULES = {
@@ -16,12 +67,23 @@ MODULES = {
 }
 
 
+def node_command(package, executable):
+    """The command that starts a node: its console script beside this interpreter (the
+    virtual environment's bin/: its entry point installs the signal handlers before the heavy
+    imports, so a Ctrl-C at any moment of start-up exits cleanly), else ``python -m`` its
+    module."""
+    script = os.path.join(os.path.dirname(sys.executable), executable)
+    if os.path.isfile(script) and os.access(script, os.X_OK):
+        return [script]
+    return [sys.executable, '-m', MODULES[(package, executable)]]
+
+
 class NodeProcess:
     """One node process; stderr goes to a log file so a failure can be reported."""
 
     def __init__(self, package, executable, params_files=(), params=None, ros_args=(),
                  log_path=None, env=None):
-        cmd = [sys.executable, '-m', MODULES[(package, executable)], '--ros-args']
+        cmd = node_command(package, executable) + ['--ros-args']
         for f in params_files:
             cmd += ['--params-file', str(f)]
         for k, v in (params or {}).items():

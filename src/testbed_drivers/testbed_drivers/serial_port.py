@@ -54,7 +54,7 @@ class SerialPort:
 
     """
 
-    def __init__(self, port, baud, backoff_initial_s=0.2, backoff_max_s=5.0,
+    def __init__(self, port, baud, backoff_initial_s=0.2, backoff_max_s=2.0,
                  write_timeout_s=0.05, exclusive=True, clock=time.monotonic,
                  serial_factory=serial.Serial):
         self.port = port

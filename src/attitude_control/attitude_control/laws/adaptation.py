@@ -16,6 +16,8 @@ diag(J_hat_b) onto >= min_diag_fraction of its initial guess.
 """
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 
@@ -71,6 +73,9 @@ class AdaptationParams:
         s_gate: update only while max |s_i| <= s_gate, rad/s (inf disables the gate).
         freeze_on_saturation: no update while any voltage is clipped.
         min_diag_fraction: projection bound diag(J_hat_b) >= fraction x initial guess.
+        J_hat_max: the inertia estimate is kept in the set of symmetric J_hat with
+            J_hat - diag(J_w) positive definite and every diagonal element at most this, kg m^2
+            (:meth:`Estimators.keep_in_set`; inf: no upper bound, positive definiteness kept).
         decorrelated_regressor: update with the previous period's regressor, Y_{k-1}^T s_k.
             With noisy rates, Y_k (quadratic in omega, and omega_dot_eq holds
             -lambda/2 eta d_omega) and s_k share the same noise sample, so E[Y_k^T s_k] has a
@@ -85,6 +90,22 @@ class AdaptationParams:
     freeze_on_saturation: bool = True
     min_diag_fraction: float = 0.01
     decorrelated_regressor: bool = False
+    J_hat_max: float = math.inf
+
+
+def inertia_in_set(J, J_w, J_max):
+    """True if J (3x3) is symmetric, J - diag(J_w) is positive definite (Sylvester's criterion
+    on the leading minors) and every diagonal element of J is at most J_max (kg m^2), all
+    finite. Positive definite with a bounded diagonal bounds every element
+    (|J_ij| <= sqrt(J_ii J_jj))."""
+    (a, b, c), (d, e, f), (g, h, i) = J.tolist()
+    if not (b == d and c == g and f == h) or not max(a, e, i) <= J_max:
+        return False
+    a -= J_w[0]
+    e -= J_w[1]
+    i -= J_w[2]
+    m3 = a * (e * i - f * f) - b * (b * i - f * c) + c * (b * f - e * c)
+    return a > 0.0 and a * e - b * b > 0.0 and m3 > 0.0 and math.isfinite(m3)
 
 
 class Estimators:
@@ -103,6 +124,7 @@ class Estimators:
         # diag(J_hat_b) = a[0, 3, 5] - J_w >= fraction * (initial guess of the same)
         self.diag_floor = params.min_diag_fraction * (self.a0[[0, 3, 5]] - self.J_w)
         self._gains_of = None
+        self.updates_refused = 0        # updates that would have left the set (keep_in_set)
         self.reset()
 
     def reset(self):
@@ -111,6 +133,31 @@ class Estimators:
         self.a_hat = self.a0.copy()
         self.tau_hat = self.tau0.copy()
         self.J_hat = params_to_inertia(self.a_hat)
+
+    def keep_in_set(self, a_before, J_before):
+        """Keep this period's inertia update in the set of :func:`inertia_in_set` (counted in
+        ``updates_refused`` when it had to act): the paper's update law with only the diagonal
+        floor can make J_hat - diag(J_w) indefinite (seen in Fig. 6), and a law must never act
+        on a non-physical inertia. An indefinite J_hat_b is projected onto the positive
+        definite matrices (the nearest one in the Frobenius norm, its eigenvalues at least a
+        numerical margin of 1e-6 of the initial guess's mean diagonal: the smallest change
+        that makes it physical); an update that breaks the upper bound is undone."""
+        J = self.J_hat
+        if J is J_before or inertia_in_set(J, self.J_w, self.params.J_hat_max):
+            return
+        self.updates_refused += 1
+        Jb = J - np.diag(self.J_w)
+        w, V = np.linalg.eigh(0.5 * (Jb + Jb.T))
+        floor = 1e-6 * float(np.mean(self.a0[[0, 3, 5]] - self.J_w))
+        if floor > 0.0 and np.all(np.isfinite(w)):
+            Jb = (V * np.maximum(w, floor)) @ V.T
+            Jp = 0.5 * (Jb + Jb.T) + np.diag(self.J_w)
+            if inertia_in_set(Jp, self.J_w, self.params.J_hat_max):
+                self.a_hat = inertia_to_params(Jp)
+                self.J_hat = params_to_inertia(self.a_hat)
+                if inertia_in_set(self.J_hat, self.J_w, self.params.J_hat_max):
+                    return
+        self.a_hat, self.J_hat = a_before, J_before
 
     def gate_open(self, s, saturated):
         """True when the safeguards allow an update this step."""

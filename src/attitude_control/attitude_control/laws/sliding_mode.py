@@ -121,15 +121,24 @@ class SlidingModeController:
     def compute(self, t, measurement, reference):
         """Voltages for this period; updates the estimators after computing them.
 
+        The inertia estimate stays in its set (:meth:`.adaptation.Estimators.keep_in_set`).
         Runs the compiled kernel (:func:`.kernel.sliding_mode_step`), which gives the numbers
         of :meth:`_compute_python` bit for bit; the Python path runs instead when
         ``USE_KERNEL`` is False, when the kernel cannot reproduce this machine's BLAS products
         (:func:`.kernel.blas_modes`) or when J_hat is not a C-ordered float64 3x3 array.
         """
+        est = self.estimators
+        if est is None:
+            return self._compute(t, measurement, reference, est)
+        a_before, J_before = est.a_hat, est.J_hat
+        out = self._compute(t, measurement, reference, est)
+        est.keep_in_set(a_before, J_before)
+        return out
+
+    def _compute(self, t, measurement, reference, est):
         if USE_KERNEL:
             modes = kernel.blas_modes()
             if modes is not None:
-                est = self.estimators
                 J_hat = self.J_hat0 if est is None else est.J_hat
                 if J_hat.flags.c_contiguous and J_hat.dtype == _F64 and J_hat.shape == (3, 3):
                     return self._compute_kernel(measurement, reference, est, J_hat, modes)

@@ -15,9 +15,26 @@ Topics (relative names; remap the namespace with ``imu:=...``), sensor-data QoS:
 * publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, every ``diagnostics_period_s``):
   bias estimate, attitude sigma, NIS statistics, accepted and rejected updates per cause.
 
+Input plausibility (:mod:`attitude_control.estimation.imu_checks`): a sample that is not
+finite, beyond ``gyro_max_rad_s`` / ``accel_max_m_s2`` / ``mag_max_T`` (per component), stamped
+before the last accepted one of its topic or more than ``stamp_jump_max_s`` after it, is never
+given to the MEKF (its state stays exactly as if the sample had not been sent). It is counted
+(``rejected imu/data_raw out_of_bounds`` etc.: every topic x cause declared up front), logged
+as a throttled warning naming topic and reason, and /diagnostics is ERROR with that reason while
+rejections keep coming within a diagnostics period (back to OK by itself afterwards; the
+``last_rejection`` key keeps the reason). The filter's older counters (``rejected_out_of_order``,
+``rejected_gyro_range``, ``rejected_*_nonfinite``, ``rejected_time_invalid``) count the same
+events whichever of the two caught them. A restarted source (stamps consistently back) re-anchors
+after a few samples and restarts the filter.
+
 Timing: the filter runs on the header stamps. A magnetometer message is applied at its own stamp:
 it waits until an IMU message with a later or equal stamp arrives, the filter propagates to the
 magnetometer stamp (gyro held), applies it, then propagates to the IMU stamp.
+
+Parameters: :data:`attitude_control.estimation.parameters.SCHEMA` (units, ranges, defaults),
+declared by testbed_common's NodeParameters: the parameter files and ``-p`` overrides are
+checked before the node starts (a bad file refuses the start naming file, key and rule, exit
+code 2), the effective values are logged with their sources; all are read-only.
 
 Run: ``estimator --ros-args --params-file config/estimator.yaml`` (or
 ``python -m attitude_control.nodes.estimator_node``).
@@ -27,72 +44,23 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from sensor_msgs.msg import Imu, MagneticField
 
+from testbed_common.nodes.parameters import NodeParameters
+
 from attitude_control import quaternion as qa
-from attitude_control.estimation.mekf import MEKF, MekfParams, REJECTION_KEYS
+from attitude_control.estimation import imu_checks
+from attitude_control.estimation.mekf import MEKF, REJECTION_KEYS
+from attitude_control.estimation.parameters import (gyro_variance, imu_limits, mekf_params,
+                                                    SCHEMA)
 from . import conversions as conv
 from . import topics
 from .runner import run_node
 
 DEG = math.pi / 180.0
-
-
-def _fr(lo, hi):
-    return {'floating_point_range': [FloatingPointRange(from_value=float(lo),
-                                                        to_value=float(hi), step=0.0)]}
-
-
-def _ir(lo, hi):
-    return {'integer_range': [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]}
-
-
-# name: (default, description, range). Defaults: GY-80 datasheets (NOTES.md s.2).
-PARAMETERS = {
-    'frame_id': ('imu_link', 'frame_id of imu/data (REP-145 default imu_link)', {}),
-    'gyro_noise_density_dps_sqrtHz': (0.03, 'L3G4200D rate noise density, dps/sqrt(Hz)',
-                                      _fr(1e-4, 10.0)),
-    'gyro_bandwidth_Hz': (50.0, 'gyro noise bandwidth for the angular_velocity covariance when '
-                          'imu/data_raw gives none, Hz', _fr(0.1, 1000.0)),
-    'gyro_bias_rw_dps_s_sqrtHz': (2e-3, 'gyro bias random-walk density, dps/s/sqrt(Hz)',
-                                  _fr(0.0, 10.0)),
-    'gyro_max_rad_s': (10.0, 'gyro readings above this magnitude are rejected, rad/s',
-                       _fr(0.1, 1000.0)),
-    'accel_noise_rad': (5e-3, 'accelerometer direction noise (1 sigma), rad (ADXL345: 4.3 mg/g)',
-                        _fr(1e-5, 1.0)),
-    'mag_noise_rad': (5e-3, 'magnetometer direction noise (1 sigma), rad (HMC5883L 2 mG/0.47 G)',
-                      _fr(1e-5, 1.0)),
-    'accel_gate_chi2': (16.27, 'chi-square gate on the accelerometer NIS (3 dof, p=0.999)',
-                        _fr(0.1, 1e9)),
-    'mag_gate_chi2': (16.27, 'chi-square gate on the magnetometer NIS (3 dof, p=0.999)',
-                      _fr(0.1, 1e9)),
-    'accel_norm_tol': (0.05, 'reject accel when ||a| - g| > tol g (dynamic acceleration)',
-                       _fr(0.0, 100.0)),
-    'mag_norm_tol': (0.10, 'reject mag when ||m| - |B|| > tol |B| (wheel-motor field)',
-                     _fr(0.0, 100.0)),
-    'gravity_m_s2': (9.80665, 'local gravity, m/s^2', _fr(9.7, 9.9)),
-    'mag_reference_lab_t': ([2.2e-5, 0.0, -4.2e-5], 'local magnetic field in lab axes '
-                            '(x along its horizontal part, z up), T', {}),
-    'mag_reference_from_startup': (True, 'measure the field inclination and magnitude from the '
-                                   'first startup_samples accel/mag pairs', {}),
-    'startup_samples': (100, 'accel/mag pairs averaged for the start-up field reference',
-                        _ir(1, 1000000)),
-    'init_attitude_sigma_deg': (2.0, 'attitude sigma after TRIAD initialisation, deg',
-                                _fr(0.01, 90.0)),
-    'init_bias_sigma_dps': (5.0, 'initial gyro-bias sigma, dps (zero-rate level +-10 dps)',
-                            _fr(0.001, 100.0)),
-    'max_gap_s': (0.5, 'longer gaps between samples re-initialise the attitude by TRIAD, s',
-                  _fr(0.001, 100.0)),
-    'diagnostics_period_s': (1.0, 'period of /diagnostics, s', _fr(0.05, 60.0)),
-    'keep_all_outputs': (False, 'lockstep runs: publish imu/data reliable keep-all, so the '
-                         'controller never loses a period; a reader that falls behind holds '
-                         'the loop back; false: sensor-data QoS', {}),
-    'input_timeout_s': (1.0, 'no imu/data_raw for this long: diagnostics ERROR, s',
-                        _fr(0.01, 600.0)),
-}
 
 
 def stamp_s(header):
@@ -106,28 +74,15 @@ class EstimatorNode(Node):
     def __init__(self, **kwargs):
         """Declare the parameters, build the filter, create the topics and timer."""
         super().__init__('estimator', **kwargs)
-        for name, (default, text, rng) in PARAMETERS.items():
-            self.declare_parameter(name, default,
-                                   ParameterDescriptor(description=text, read_only=True, **rng))
-        g = {name: self.get_parameter(name).value for name in PARAMETERS}
+        overrides = {p.name: p.value for p in kwargs.get('parameter_overrides', [])}
+        self.parameters = NodeParameters(self, SCHEMA, overrides=overrides)  # all read-only
+        g = self.parameters.values
         self.frame_id = g['frame_id']
-        ref = [float(v) for v in g['mag_reference_lab_t']]
-        if len(ref) != 3 or not all(map(math.isfinite, ref)) or np.linalg.norm(ref) == 0.0:
-            raise ValueError('mag_reference_lab_t must be 3 finite values, not all zero')
-        self.params = MekfParams(
-            gyro_noise_density_rad_s_sqrtHz=g['gyro_noise_density_dps_sqrtHz'] * DEG,
-            gyro_bias_rw_rad_s2_sqrtHz=g['gyro_bias_rw_dps_s_sqrtHz'] * DEG,
-            gyro_max_rad_s=g['gyro_max_rad_s'],
-            accel_noise_rad=g['accel_noise_rad'], mag_noise_rad=g['mag_noise_rad'],
-            accel_gate_chi2=g['accel_gate_chi2'], mag_gate_chi2=g['mag_gate_chi2'],
-            accel_norm_tol=g['accel_norm_tol'], mag_norm_tol=g['mag_norm_tol'],
-            gravity_m_s2=g['gravity_m_s2'], mag_reference_lab_T=tuple(ref),
-            mag_reference_from_startup=g['mag_reference_from_startup'],
-            startup_samples=g['startup_samples'],
-            init_attitude_sigma_rad=g['init_attitude_sigma_deg'] * DEG,
-            init_bias_sigma_rad_s=g['init_bias_sigma_dps'] * DEG, max_gap_s=g['max_gap_s'])
+        self.params = mekf_params(g)
         self.filter = MEKF(self.params)
-        self.gyro_var = (g['gyro_noise_density_dps_sqrtHz'] * DEG) ** 2 * g['gyro_bandwidth_Hz']
+        self.checks = imu_checks.ImuInputChecks(imu_limits(g))
+        self._rejected_at_last_diag = 0
+        self.gyro_var = gyro_variance(g)
         self.input_timeout_s = g['input_timeout_s']
         self.pending_mag = []          # (stamp_s, (x, y, z)) waiting for a later IMU stamp
         self.counts = dict(imu_received=0, mag_received=0, published=0, mag_queue_overflow=0)
@@ -139,14 +94,28 @@ class EstimatorNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Imu, 'imu/data_raw', self.on_imu, qos_profile_sensor_data)
         self.create_subscription(MagneticField, 'imu/mag', self.on_mag, qos_profile_sensor_data)
-        self.create_timer(g['diagnostics_period_s'], self.publish_diagnostics)
+        # the steady clock: with use_sim_time the simulated clock stops with the plant, and the
+        # diagnostics must not; a change of level goes out within 0.1 s
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(g['diagnostics_period_s'], self.publish_diagnostics, clock=steady)
+        self.create_timer(0.1, self._publish_on_change, clock=steady)
+        self._last_level = None
+        self.parameters.log_effective()
 
     # ------------------------------------------------------------------ callbacks
     def on_mag(self, msg):
-        """Queue a magnetometer reading until an IMU sample at or after its stamp."""
+        """Check a magnetometer reading, queue it until an IMU sample at or after its stamp."""
         self.counts['mag_received'] += 1
         m = msg.magnetic_field
-        self.pending_mag.append((stamp_s(msg.header), (m.x, m.y, m.z)))
+        t, field = stamp_s(msg.header), (m.x, m.y, m.z)
+        verdict = self.checks.mag(t, field)
+        if not verdict.ok:
+            self.get_logger().warning(self._rejection_text(verdict.rejection),
+                                      throttle_duration_sec=1.0)
+            return
+        if verdict.reanchored == 'back':
+            self.pending_mag = []        # readings of the old time base would wait for ever
+        self.pending_mag.append((t, field))
         if len(self.pending_mag) > 50:
             self.pending_mag.pop(0)
             self.counts['mag_queue_overflow'] += 1
@@ -158,6 +127,13 @@ class EstimatorNode(Node):
         t = stamp_s(msg.header)
         w, a = msg.angular_velocity, msg.linear_acceleration
         gyro, accel = (w.x, w.y, w.z), (a.x, a.y, a.z)
+        verdict = self.checks.imu(t, gyro, accel)
+        if not verdict.ok:               # never reaches the filter
+            self.get_logger().warning(self._rejection_text(verdict.rejection),
+                                      throttle_duration_sec=1.0)
+            return
+        if verdict.reanchored == 'back':
+            self._restart_filter(t)
         f = self.filter
         due = [m for m in self.pending_mag if m[0] <= t]
         self.pending_mag = [m for m in self.pending_mag if m[0] > t]
@@ -172,6 +148,21 @@ class EstimatorNode(Node):
         ok = f.step(t, gyro, accel, latest_mag if not f.valid else None)
         if ok and f.valid:
             self.publish_estimate(msg, gyro)
+
+    def _rejection_text(self, rej):
+        return (f'rejected {rej.topic} ({rej.cause}): {rej.reason}; not given to the filter '
+                f'[{self.checks.counters[rej.key]} so far]')
+
+    def _restart_filter(self, t):
+        """imu/data_raw time went back for good (a restarted source): a fresh filter (the
+        counters carry on), re-initialised by TRIAD from the next accel + mag pair."""
+        counters = self.filter.counters
+        self.filter = MEKF(self.params)
+        self.filter.counters.update(counters)
+        near = self.checks.limits.stamp_jump_max_s       # keep the new time base's readings
+        self.pending_mag = [m for m in self.pending_mag if abs(m[0] - t) <= near]
+        self.get_logger().warning(f'imu/data_raw stamps went back to {t:.6f} s and stayed: '
+                                  'filter restarted')
 
     def publish_estimate(self, raw, gyro):
         """Publish the estimate for the IMU message ``raw`` (REP-145 imu/data)."""
@@ -213,10 +204,19 @@ class EstimatorNode(Node):
                 'accel_consecutive_rejections': f.consecutive_rejections['accel'],
                 'mag_consecutive_rejections': f.consecutive_rejections['mag'],
                 'startup_reference_done': f.startup_done}
-        vals.update({f'rejected_{k}': f.counters[k] for k in REJECTION_KEYS})
+        checks = self.checks
+        vals.update({f'rejected_{k}': f.counters[k] + checks.filter_equivalent.get(k, 0)
+                     for k in REJECTION_KEYS})
+        vals.update(checks.counters)
+        vals.update({f'stamp_reanchored {t}': n for t, n in checks.reanchors.items()})
+        last = checks.last_rejection
+        vals['last_rejection'] = self._rejection_text(last) if last else 'none'
         vals.update(self.counts)
         now = self.get_clock().now()
-        if self.last_input_wall is None:
+        if checks.rejected_total != self._rejected_at_last_diag:
+            level, message = conv.ERROR, (f'rejected {last.topic} ({last.cause}): '
+                                          f'{last.reason}')
+        elif self.last_input_wall is None:
             level, message = conv.STALE, 'waiting for imu/data_raw'
         elif (now - self.last_input_wall).nanoseconds * 1e-9 > self.input_timeout_s:
             level, message = conv.ERROR, 'no imu/data_raw'
@@ -230,10 +230,23 @@ class EstimatorNode(Node):
             level, message = conv.OK, 'tracking'
         return conv.status('estimator: attitude MEKF', level, message, vals, hardware_id='gy80')
 
+    def _publish_on_change(self):
+        """10 Hz: publish at once when the level changed (the rejection window of
+        :meth:`publish_diagnostics` is not restarted by this)."""
+        status = self.diagnostic_status()
+        if status.level != self._last_level:
+            self._publish(status)
+
     def publish_diagnostics(self):
-        """Publish /diagnostics."""
+        """Publish /diagnostics (ERROR while inputs were rejected since the last one)."""
+        status = self.diagnostic_status()
+        self._rejected_at_last_diag = self.checks.rejected_total
+        self._publish(status)
+
+    def _publish(self, status):
+        self._last_level = status.level
         self.pub_diag.publish(conv.diagnostic_array(self.get_clock().now().to_msg(),
-                                                    [self.diagnostic_status()]))
+                                                    [status]))
 
 
 def main(args=None):

@@ -4,46 +4,62 @@
 stderr and exit code 2, no traceback), spin until SIGINT or SIGTERM, then call the node's
 ``shutdown()`` (safe outputs, e.g. 0 V) before ``destroy_node()`` and ``try_shutdown()``.
 
-Signals: a note-only Python handler for SIGINT and SIGTERM is installed *before* rclpy.init.
-rclpy's C handler chains to it, and then shuts the context down from its own thread, so spin
-returns. With Python's default handler instead, KeyboardInterrupt can be raised inside the
-message conversion of ``take_message``; pybind11 then reports ``RuntimeError: Unable to
-convert call argument '0'`` while the context is still ok, and the node exits with code 1
-(seen under load in CI; also ros/joint_state_publisher#117). testbed_drivers has the same
-guard in its ``nodes/spin.py`` (it must not depend on this package).
+Signals are the suite's, not rclpy's. rclpy's own handler shuts the context down from its
+signal thread the moment a signal arrives, so the node's ``shutdown()`` ran on a dead context
+and its 0 V publish failed ("publisher's context is invalid"), and a Ctrl-C during the node's
+construction made a create_* call fail with RCLError (a traceback, exit code 1). Here:
+
+* ``rclpy.init(..., signal_handler_options=SignalHandlerOptions.NO)``: rclpy installs none;
+  the note-only handlers of :mod:`testbed_common.nodes.signals` (installed by the
+  console-script entry points of :mod:`.entry` before any heavy import, and again here) only
+  note the signal and wake the executor (``executor.wake``: its guard condition);
+* after the first SIGINT or SIGTERM every later one does nothing until the process exits, so
+  the second SIGINT and the SIGTERM of ``ros2 launch`` cannot cut the safe stop;
+* the node spins in slices of :data:`SPIN_SLICE_S` until a signal was noted (Python runs a
+  handler only between bytecodes, not while the main thread is blocked in a wait), then,
+  with the context still valid: ``node.shutdown()``, ``executor.shutdown()``,
+  ``destroy_node()``, ``rclpy.try_shutdown()`` -- bounded by what ``shutdown()`` waits for
+  (the controller: its 0 V written and acknowledged by the reliable readers, at most 1 s;
+  milliseconds in practice), well under the 5 s after which launch escalates to SIGTERM;
+* a signal noted during init or construction skips the spin and goes straight to that
+  clean-up: exit code 0 and no traceback at any moment of start-up (during the imports too
+  when started by the console script; ``python -m <node module>`` imports the node module
+  before any of this runs).
+
+Nothing raises on a signal any more, so no KeyboardInterrupt can surface inside rclpy's
+message conversion (pybind11's ``RuntimeError: Unable to convert call argument '0'``, seen
+under load in CI; ros/joint_state_publisher#117). A ``shutdown()`` that raises is reported on
+stderr in one line (exit code 1): the safe outputs may not have gone out. testbed_drivers'
+``nodes/spin.py`` runs its drivers the same way, on the same signal handling.
 """
 import ctypes
 import gc
 import os
-import signal
 import sys
-import threading
 
 import rclpy
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterUninitializedException)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from attitude_control.validation import ConfigError
+from testbed_common.nodes import signals
 from .executor import LeanExecutor
 
 CONFIG_ERRORS = (ConfigError, InvalidParameterValueException, InvalidParameterTypeException,
                  ParameterUninitializedException, ValueError, OSError)
-
-_signalled = threading.Event()
-
-
-def _note_signal(signum, frame):   # noqa: ARG001 - signal handler signature
-    _signalled.set()
+#: Longest wait of one executor slice, s: the latest a signal that arrives while the executor
+#: waits is noticed (a node with a faster timer, e.g. the controller's control period, wakes
+#: sooner anyway). One idle wake-up costs ~0.1 ms.
+SPIN_SLICE_S = 0.05
 
 
 def note_signals():
-    """Install the note-only SIGINT/SIGTERM handlers (call before rclpy.init); returns the
-    event they set, for tools that run their own loop instead of :func:`run_node`."""
-    _signalled.clear()
-    signal.signal(signal.SIGINT, _note_signal)
-    signal.signal(signal.SIGTERM, _note_signal)
-    return _signalled
+    """Install the note-only SIGINT/SIGTERM handlers (:mod:`.signals`; call before rclpy.init);
+    returns the event they set, for tools that run their own loop instead of
+    :func:`run_node`. After the first signal both are ignored until exit."""
+    return signals.install()
 
 
 def tune_process_for_latency():
@@ -102,49 +118,84 @@ def make_executor():
 
 
 def run_node(factory, args=None, name='node'):
-    """Run the node built by ``factory()``; returns the process exit code.
+    """Run the node built by ``factory()`` until SIGINT or SIGTERM; returns the exit code.
 
-    rclpy.init installs the SIGINT and SIGTERM handlers (both shut the context down, so spin
-    returns and the node's ``shutdown()`` runs).
+    0 after a signal, whenever it came (module docstring); 2 for a bad configuration; 1 if
+    the node's ``shutdown()`` raised. An error raised by a callback propagates after the
+    clean-up (a bug: its traceback is wanted).
     """
+    stop = signals.install()
     tune_process_for_latency()
-    note_signals()
+    if stop.is_set():
+        return 0
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: B902 - e.g. an unreadable params file: one line, exit 2
         print(f'[FATAL] [{name}]: cannot start: {exc}', file=sys.stderr, flush=True)
         return 2
+    executor = node = None
+    try:
+        code, executor, node = _build(factory, name, stop)
+        if code is None:
+            _spin(executor, node, stop)
+            code = 0
+    finally:
+        signals.ignore()            # from here to exit no signal can cut the safe stop
+        failed = _clean_up(executor, node, name)
+        rclpy.try_shutdown()
+    return 1 if failed and code == 0 else code
+
+
+def _build(factory, name, stop):
+    """(exit code or None to spin, executor, node); checks for a signal between the steps."""
+    if stop.is_set():
+        return 0, None, None
     try:
         executor = make_executor()
     except ValueError as exc:
         print(f'[FATAL] [{name}]: cannot start: {exc}', file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return 2
+        return 2, None, None
+    if stop.is_set():
+        return 0, executor, None
     try:
         node = factory()
     except CONFIG_ERRORS as exc:
         rclpy.logging.get_logger(name).fatal(f'refusing to start: {exc}')
         print(f'{name}: refusing to start: {exc}', file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return 2
+        return 2, executor, None
+    if stop.is_set():
+        return 0, executor, node
     freeze_startup_objects()
+    return None, executor, node
+
+
+def _spin(executor, node, stop):
+    """Spin in slices of SPIN_SLICE_S until a signal was noted or the context went away."""
+    executor.add_node(node)
+    signals.add_waker(executor.wake)
     try:
-        rclpy.spin(node, executor=executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_SLICE_S)
+    except ExternalShutdownException:
         pass
-    except RuntimeError:
-        # Raised from take_message by a signal's race with shutdown (see the module
-        # docstring): a normal shutdown. Any other RuntimeError propagates.
-        if rclpy.ok() and not _signalled.is_set():
-            raise
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C must not cut cleanup
-        shutdown = getattr(node, 'shutdown', None)
-        if shutdown is not None:
-            try:
-                shutdown()
-            except Exception:      # noqa: BLE001 - the context may be gone: best effort
-                pass
+        signals.remove_waker(executor.wake)
+
+
+def _clean_up(executor, node, name):
+    """The node's ``shutdown()`` (its safe outputs, context still valid), then the executor and
+    the node; True if ``shutdown()`` raised (reported in one line)."""
+    failed = False
+    stop_outputs = getattr(node, 'shutdown', None) if node is not None else None
+    if stop_outputs is not None:
+        try:
+            stop_outputs()
+        except Exception as exc:  # noqa: B902 - reported, then the rest of the clean-up
+            failed = True
+            print(f'[ERROR] [{name}]: shutdown() failed, safe outputs not confirmed: '
+                  f'{type(exc).__name__}: {exc}', file=sys.stderr, flush=True)
+    if executor is not None:
+        executor.shutdown(timeout_sec=1.0)
+    if node is not None:
         node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return failed

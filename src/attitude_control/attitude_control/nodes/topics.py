@@ -12,7 +12,7 @@ IMU_MAG = 'imu/mag'                   # sensor_msgs/MagneticField: tesla
 IMU_DATA = 'imu/data'                 # sensor_msgs/Imu: orientation body in lab + rates
 WHEELS_STATE = 'wheels/state'         # sensor_msgs/JointState: wheel_x/y/z, rad, rad/s
 VOLTAGE_CMD = 'wheels/voltage_cmd'    # std_msgs/Float64MultiArray: [V_x, V_y, V_z] volts
-ESTOP = 'estop'                       # std_msgs/Bool, latched
+ESTOP = 'estop'                       # std_msgs/Bool: true latches; reset ~/reset_estop
 REFERENCE = 'attitude/reference'      # trajectory_msgs/MultiDOFJointTrajectory (q_d, w_d, w_dot_d)
 GROUND_TRUTH = 'attitude/ground_truth'  # nav_msgs/Odometry (simulated plant only)
 SLIDING = 'controller/sliding_surface'          # geometry_msgs/Vector3Stamped, rad/s
@@ -41,10 +41,16 @@ SENSOR_QOS = qos_profile_sensor_data
 COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-#: E-stop: reliable and transient-local, so a late subscriber still sees a latched true.
+#: E-stop, written and read: reliable and transient-local, so a late subscriber still sees a
+#: latched true from a transient-local writer.
 ESTOP_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: E-stop, read a second time: reliable and volatile, so a volatile writer (``ros2 topic pub``
+#: with its default QoS) reaches every node too (a transient-local reader never matches it).
+ESTOP_VOLATILE_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.VOLATILE)
 #: Telemetry and reference: reliable, keep last 10.
 TELEMETRY_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                            reliability=ReliabilityPolicy.RELIABLE,

@@ -10,7 +10,20 @@ Topics (relative names from ``attitude_control.nodes.topics``):
 * publishes ``imu/data_raw``, ``imu/mag`` (new readings only), ``wheels/state``, ``imu/data``
   (truth, optional) with sensor-data QoS; ``attitude/ground_truth`` (reliable); ``/clock``
   (reliable, keep last 10) and ``/diagnostics`` (~1 Hz wall and at once on a state change);
-* subscribes ``wheels/voltage_cmd`` (reliable) and ``estop`` (reliable, transient local).
+* subscribes ``wheels/voltage_cmd`` (reliable) and ``estop`` twice with one callback
+  (reliable transient local depth 1, and reliable volatile depth 10, so both a latched and a
+  volatile publisher reach it);
+* serves ``~/reset_estop`` (std_srvs/Trigger).
+
+Safety (:mod:`sim_plant.sim_runtime`): a true on ``estop`` latches 0 V; a false does not clear
+it; ``~/reset_estop`` does, refused while a true arrived less than 1 s ago (steady clock).
+A steady 10 Hz timer counts the publishers on ``wheels/voltage_cmd``: more than one gives
+diagnostics ERROR ('more than one publisher on wheels/voltage_cmd', key
+``command_publishers``) and commands are not applied (lockstep: no step; realtime: 0 V) until
+there is one again. Diagnostics keys: ``estop`` ('latched'/'clear'), ``estop_input``,
+``estop_true_received``, ``estop_false_ignored`` (a transient-local publisher's message
+reaches both subscriptions: it counts twice), ``command_publishers``,
+``ignored_multiple_writers``.
 
 Every stamp is the simulated time t0 + k T in integer nanoseconds (t0 = 0); the plant owns the
 clock and never uses ``use_sim_time``. Per control instant the sensor topics and the ground
@@ -33,45 +46,36 @@ one error naming it and exit code 2.
 import sys
 import time
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState, MagneticField
 from std_msgs.msg import Bool, Float64MultiArray
+from std_srvs.srv import Trigger
+
+from testbed_common.nodes.parameters import NodeParameters
 
 from attitude_control import cdr_fields
 from attitude_control.nodes import topics
 from attitude_control.nodes.runner import run_node
-from attitude_control.validation import ConfigError
 from sim_plant import ros_params
 from sim_plant.sim_runtime import SimRuntime
 from . import conversions as conv
 
 NODE_NAME = 'sim_plant'
-#: Overrides with these prefixes must be plant parameters (a typo must not fall back silently).
-OWN_PREFIXES = ('plant.', 'initial.', 'disturbance.', 'sensors.', 'lockstep.')
 CLOCK_QOS = QoSProfile(depth=10)          # reliable: reaches best-effort TimeSource readers too
 LOCKSTEP_POLL_S = 0.02
-
-
-def _descriptor(name, p, final):
-    extra = {}
-    if final and p.lo is not None and p.kind == 'double':
-        extra['floating_point_range'] = [FloatingPointRange(
-            from_value=float(p.lo), to_value=float(p.hi), step=0.0)]
-    elif final and p.lo is not None and p.kind == 'integer':
-        extra['integer_range'] = [IntegerRange(from_value=int(p.lo), to_value=int(p.hi),
-                                               step=1)]
-    # dynamic typing: the checks (and the messages naming the parameter) are ros_params'
-    return ParameterDescriptor(name=name, description=p.description, dynamic_typing=True,
-                               additional_constraints=p.constraints,
-                               read_only=final and p.read_only, **extra)
+#: E-stop, the second subscription: reliable, volatile, keep last 10, so a volatile publisher
+#: (``ros2 topic pub /estop ...`` by default) reaches the plant; the first one is
+#: ``topics.ESTOP_QOS`` (transient local: a late joiner sees a latched true).
+ESTOP_VOLATILE_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.VOLATILE)
+WRITER_CHECK_S = 0.1          # period of the one-writer check on wheels/voltage_cmd (steady)
 
 
 class PlantNode(Node):
@@ -80,7 +84,8 @@ class PlantNode(Node):
     def __init__(self, **kwargs):
         """Declare and validate the parameters (ConfigError on a bad one), create the topics."""
         super().__init__(NODE_NAME, **kwargs)
-        self.cfg = self._load_parameters()
+        self.cfg = self._load_parameters(
+            {p.name: p.value for p in kwargs.get('parameter_overrides', [])})
         self.rt = SimRuntime(self.cfg)
         cfg = self.cfg
         sens = self.rt.sensors
@@ -106,14 +111,21 @@ class PlantNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.sub_cmd = self.create_subscription(Float64MultiArray, topics.VOLTAGE_CMD,
                                                 self._on_command, topics.COMMAND_QOS, raw=True)
-        self.create_subscription(Bool, topics.ESTOP, self._on_estop, topics.ESTOP_QOS)
+        # e-stop: the same callback on two subscriptions (transient local and volatile). A
+        # volatile publisher cannot match the transient-local one by design: its
+        # incompatible-QoS event is expected and not logged.
+        self.create_subscription(
+            Bool, topics.ESTOP, self._on_estop, topics.ESTOP_QOS,
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda event: None))
+        self.create_subscription(Bool, topics.ESTOP, self._on_estop, ESTOP_VOLATILE_QOS)
+        self.create_service(Trigger, '~/reset_estop', self._on_reset_estop)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(WRITER_CHECK_S, self._check_writers, clock=steady)
         if cfg.time_mode == 'lockstep':
             self.create_timer(LOCKSTEP_POLL_S, self._on_lockstep_poll, clock=steady)
         else:
             self.create_timer(cfg.period_s, self._on_realtime_tick, clock=steady)
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics, clock=steady)
-        self.add_on_set_parameters_callback(self._on_set)
         self._stamp_ns = 0
         self._state_text = None
         self.hardware_id = f'simulated testbed ({cfg.time_mode}, {cfg.control_rate_hz:g} Hz)'
@@ -127,39 +139,30 @@ class PlantNode(Node):
             f'(seed {cfg.seed}), duration {cfg.duration_s:g} s (0: forever)')
 
     # ------------------------------------------------------------------ parameters
-    def _load_parameters(self):
-        """Declare everything, validate with ros_params.load, then lock the descriptors."""
-        overrides = getattr(self, '_parameter_overrides', {}) or {}
-        for name in sorted(overrides):
-            if name not in ros_params.PARAMETERS and name != 'use_sim_time':
-                if name.startswith(OWN_PREFIXES) or '.' not in name:
-                    raise ConfigError(f'{ros_params.SOURCE}: {name}: unknown parameter of '
-                                      f'the plant node (see config/sim_plant.yaml)')
-                self.get_logger().warning(f'ignoring unknown parameter {name}')
-        values = {}
-        for name, p in ros_params.PARAMETERS.items():
-            try:
-                self.declare_parameter(name, p.default, _descriptor(name, p, final=False))
-            except ParameterException as exc:
-                raise ConfigError(f'{ros_params.SOURCE}: {name}: {exc}') from None
-            values[name] = conv.parameter_value(self.get_parameter(name).value)
-        cfg = ros_params.load(values)
-        for name, p in ros_params.PARAMETERS.items():
-            try:
-                self.set_descriptor(name, _descriptor(name, p, final=True))
-            except ParameterException as exc:
-                raise ConfigError(f'{ros_params.SOURCE}: {name}: {exc}') from None
-        return cfg
+    def _load_parameters(self, overrides):
+        """Declare the schema (ros_params.SCHEMA: file and override checks naming file, key and
+        rule), log the effective values, validate them with ros_params.load."""
+        self.params = NodeParameters(self, ros_params.SCHEMA, apply=self._on_change,
+                                     overrides=overrides)
+        self.params.log_effective()
+        values = {n: v for n, v in self.params.values.items() if v is not None}
+        return ros_params.load(values, source=self._source())
 
-    def _on_set(self, params):
-        for prm in params:
-            if prm.name == 'command_timeout_s':
+    def _source(self):
+        files = sorted({o for o in self.params.origin.values()
+                        if o not in ('built-in default', 'set at run time')})
+        return ' + '.join(files) or ros_params.SOURCE
+
+    def _on_change(self, changes):
+        """Run-time change of the settable parameters (command_timeout_s): applied at the
+        next period; '' or the refusal."""
+        for name, value in changes.items():
+            if name == 'command_timeout_s':
                 try:
-                    self.rt.command_timeout_s = ros_params.check_command_timeout(
-                        conv.parameter_value(prm.value))
-                except ConfigError as exc:
-                    return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+                    self.rt.command_timeout_s = ros_params.check_command_timeout(value)
+                except ValueError as exc:
+                    return str(exc)
+        return ''
 
     # ------------------------------------------------------------------ inputs
     def _on_command(self, raw):
@@ -170,6 +173,10 @@ class PlantNode(Node):
             data, problem = None, f'undecodable message: {exc}'
         else:
             problem = f'got {len(data)} values'
+        if not self.rt.writer_conflict and self.sub_cmd.get_publisher_count() > 1:
+            # a second writer matched since the last check: this command may be its one
+            # (the matched count rises before its first sample can arrive; a few us)
+            self._check_writers()
         res = self.rt.command(data, time.monotonic())
         if res.cause is not None:
             self.get_logger().warning(
@@ -187,9 +194,45 @@ class PlantNode(Node):
                 self._publish_diagnostics()
 
     def _on_estop(self, msg):
-        if self.rt.set_estop(msg.data):
-            self.get_logger().warning('e-stop ACTIVE: the plant applies 0 V' if msg.data
-                                      else 'e-stop cleared')
+        """estop (either subscription): true latches the e-stop, false is only recorded."""
+        if self.rt.set_estop(msg.data, time.monotonic()):
+            self.get_logger().warning('e-stop LATCHED: the plant applies 0 V until '
+                                      f'{self.get_fully_qualified_name()}/reset_estop')
+            self._publish_diagnostics()
+        elif not msg.data and self.rt.estop:
+            self.get_logger().info('estop false received: recorded as released; the e-stop '
+                                   'stays latched until ~/reset_estop',
+                                   throttle_duration_sec=5.0)
+
+    def _on_reset_estop(self, request, response):
+        """~/reset_estop (std_srvs/Trigger): clear the latch unless a true is recent."""
+        was = self.rt.estop
+        response.success, response.message = self.rt.reset_estop(time.monotonic())
+        log = self.get_logger()
+        if was and response.success:
+            log.warning(f'reset_estop: {response.message}')
+        elif was:
+            log.warning(f'reset_estop {response.message}')
+        self._publish_diagnostics()
+        return response
+
+    def _check_writers(self):
+        """10 Hz (and on a command when the reader matched a second writer): more than one
+        publisher on wheels/voltage_cmd stops applying commands. The count is the larger of
+        the graph's (every writer, also one whose QoS cannot match) and the reader's matched
+        one (known before the graph cache lists the writer)."""
+        count = max(self.count_publishers(self.sub_cmd.topic_name),
+                    self.sub_cmd.get_publisher_count())
+        changed = self.rt.set_command_publishers(count)
+        if changed == 'conflict':
+            self.get_logger().error(
+                f'{count} publishers on {self.sub_cmd.topic_name}: more than one publisher on '
+                'wheels/voltage_cmd, commands are not applied (0 V'
+                + ('; lockstep: no step' if self.cfg.time_mode == 'lockstep' else '') + ')')
+        elif changed == 'resolved':
+            self.get_logger().info(f'{count} publisher(s) on {self.sub_cmd.topic_name} again: '
+                                   'the next command applies')
+        if changed is not None:
             self._publish_diagnostics()
 
     # ------------------------------------------------------------------ time modes

@@ -36,13 +36,14 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
+from testbed_common.nodes.parameters import NodeParameters
+from testbed_common.parameters import Param, Schema
+
 from attitude_control.nodes import topics
-from attitude_control.validation import ConfigError
 from attitude_control.nodes.runner import run_node
 from sim_plant import ros_params
 from sim_plant.nodes import conversions as conv
@@ -55,32 +56,44 @@ from testbed_drivers.emulators.virtual_sabertooth import VirtualSabertooth, Virt
 NODE_NAME = 'emulated_hardware'
 NS_PER_S = 1_000_000_000
 
-# name: (default, description)
+#: The bridge's own parameters (the plant's come from sim_plant.ros_params.SCHEMA).
 OWN_PARAMETERS = {
-    'sabertooth_port': ('/tmp/testbed_sabertooth', 'symlink to the emulated Sabertooth pty '
-                        '(= the sabertooth_driver port)'),
-    'sensors_port': ('/tmp/testbed_sensors', 'symlink to the emulated sensor MCU pty (= the '
-                     'sensor_link_driver port)'),
-    'driver_params_files': ([''], 'parameter files of the drivers (wheel map, sensor ranges, '
-                            'axis maps, counts); later files win'),
-    'battery_v': (33.6, 'battery voltage of the emulated Sabertooths, V'),
-    'describe_timeout_s': (0.1, 'DEScribe serial timeout of the emulated Sabertooths (<= 0: '
-                           'Infinity), s'),
-    'sabertooth_replies': (True, 'the emulated Sabertooths answer Get requests (S2 wired)'),
-    'pace_sabertooth_at_baud': (True, 'receive no faster than the driver baud rate'),
-    'hold_until_command': (True, 'platform clamped at the initial state until the Sabertooth '
-                           'applies a non-zero voltage'),
-    'max_catch_up_s': (0.25, 'largest real-time lag caught up in one tick, s'),
-    'mag_motor_field_scale': (1.0, "factor on the GY-80 model's field of the wheel motors at "
-                              'the magnetometer (1: as the sim plant; 0: none)'),
-    'truth_decimation': (1, 'publish the ground truth and the applied voltage every n-th IMU '
-                         'sample'),
-    'fault.corrupt_frames': (10, 'frames damaged per corrupt_sensor_frames call'),
-    'fault.drop_frames': (10, 'frames dropped per drop_sensor_frames call'),
-    'fault.encoder_spike_factor': (100.0, 'count multiplier of encoder_spike'),
-    'fault.stuck_sensor': ('gyro', 'sensor frozen by stuck_sensor: gyro, accel or mag'),
+    'sabertooth_port': Param('string', '/tmp/testbed_sabertooth', 'symlink to the emulated '
+                             'Sabertooth pty (= the sabertooth_driver port)'),
+    'sensors_port': Param('string', '/tmp/testbed_sensors', 'symlink to the emulated sensor '
+                          'MCU pty (= the sensor_link_driver port)'),
+    'driver_params_files': Param('string_array', [''], 'parameter files of the drivers (wheel '
+                                 'map, sensor ranges, axis maps, counts); later files win'),
+    'battery_v': Param('double', 33.6, 'battery voltage of the emulated Sabertooths', 'V',
+                       ge=6.0, le=33.6),
+    'describe_timeout_s': Param('double', 0.1, 'DEScribe serial timeout of the emulated '
+                                'Sabertooths (<= 0: Infinity)', 's', le=16.383),
+    'sabertooth_replies': Param('bool', True, 'the emulated Sabertooths answer Get requests '
+                                '(S2 wired)'),
+    'pace_sabertooth_at_baud': Param('bool', True, 'receive no faster than the driver baud '
+                                     'rate'),
+    'hold_until_command': Param('bool', True, 'platform clamped at the initial state until the '
+                                'Sabertooth applies a non-zero voltage'),
+    'max_catch_up_s': Param('double', 0.25, 'largest real-time lag caught up in one tick', 's',
+                            gt=0.0, le=60.0),
+    'mag_motor_field_scale': Param('double', 1.0, "factor on the GY-80 model's field of the "
+                                   'wheel motors at the magnetometer (1: as the sim plant; 0: '
+                                   'none)', ge=0.0, le=100.0),
+    'truth_decimation': Param('integer', 1, 'publish the ground truth and the applied voltage '
+                              'every n-th IMU sample', ge=1, le=100000),
+    'fault.corrupt_frames': Param('integer', 10, 'frames damaged per corrupt_sensor_frames '
+                                  'call', ge=0, le=1000000),
+    'fault.drop_frames': Param('integer', 10, 'frames dropped per drop_sensor_frames call',
+                               ge=0, le=1000000),
+    'fault.encoder_spike_factor': Param('double', 100.0, 'count multiplier of encoder_spike',
+                                        gt=0.0, le=1e9),
+    'fault.stuck_sensor': Param('string', 'gyro', 'sensor frozen by stuck_sensor',
+                                choices=('gyro', 'accel', 'mag')),
 }
-SIM_NAMES = list(ros_params.PARAMETERS)
+#: The node's parameter schema: the simulated plant's and its own (OWN_SCHEMA: the docs list
+#: the plant's once, under sim_plant).
+SCHEMA = Schema(NODE_NAME, {**ros_params.SCHEMA.params, **OWN_PARAMETERS})
+OWN_SCHEMA = Schema(NODE_NAME, OWN_PARAMETERS)
 
 
 class EmulatedHardwareNode(Node):
@@ -89,17 +102,14 @@ class EmulatedHardwareNode(Node):
     def __init__(self, **kwargs):
         """Validate the parameters (ConfigError / ValueError), create the ptys and topics."""
         super().__init__(NODE_NAME, **kwargs)
-        values = {}
-        for name in SIM_NAMES:
-            p = ros_params.PARAMETERS[name]
-            self.declare_parameter(name, p.default, ParameterDescriptor(
-                name=name, description=p.description, dynamic_typing=True, read_only=True))
-            values[name] = conv.parameter_value(self.get_parameter(name).value)
-        for name, (default, text) in OWN_PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(
-                name=name, description=text, read_only=True))
-        self.cfg = ros_params.load(values)
-        p = {name: conv.parameter_value(self.get_parameter(name).value) for name in OWN_PARAMETERS}
+        self.params = NodeParameters(
+            self, SCHEMA, overrides={p.name: p.value for p in kwargs.get('parameter_overrides',
+                                                                         [])})
+        self.params.log_effective()
+        values = self.params.values
+        self.cfg = ros_params.load({n: values[n] for n in ros_params.PARAMETERS
+                                    if values[n] is not None})
+        p = {name: values[name] for name in OWN_PARAMETERS}
         self.prm = p
         files = [f for f in p['driver_params_files'] if f]
         saber = hil_bridge.node_params(files, hil_bridge.SABERTOOTH_NODE,
@@ -109,9 +119,6 @@ class EmulatedHardwareNode(Node):
         self.wiring = hil_bridge.sabertooth_wiring(saber)
         imu_rate_hz = self.cfg.control_rate_hz * self.cfg.imu_per_period
         mcu_cfg = hil_bridge.mcu_config(link, imu_rate_hz)
-        if p['fault.stuck_sensor'] not in ('gyro', 'accel', 'mag'):
-            raise ConfigError(f'fault.stuck_sensor: {p["fault.stuck_sensor"]!r}: expected '
-                              'gyro, accel or mag')
         hil_bridge.warm_up(self.cfg)
         self._made_dirs = []
         for path in (p['sabertooth_port'], p['sensors_port']):

@@ -3,94 +3,66 @@
 Thin wrapper: all protocol and safety logic lives in
 :class:`testbed_drivers.sabertooth.bus.SabertoothDriverCore` (tested without ROS).
 
-Topics (relative names):
+Topics and services (relative names):
   * ``wheels/voltage_cmd`` (std_msgs/Float64MultiArray, in): 3 voltages in volts, wheel order
-    x, y, z; QoS reliable, keep last 10.
-  * ``estop`` (std_msgs/Bool, in): true stops the wheels until a false arrives; QoS reliable,
-    transient local, depth 1.
-  * ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, out, ~1 Hz): link state, packets sent,
-    errors, age of the last command, battery voltage, currents, temperatures.
+    x, y, z; QoS reliable, volatile, keep last 10. One writer: the node checks the number of
+    publishers on it at 10 Hz (steady clock); while there is more than one, the wheels get
+    0 V and /diagnostics says ERROR 'more than one publisher on wheels/voltage_cmd' (key
+    ``command_publishers``); once one is left, its next command applies again.
+  * ``estop`` (std_msgs/Bool, in), subscribed twice with one callback: reliable + transient
+    local + keep last 1 (a latched e-stop publisher), and reliable + volatile + keep last 10
+    (``ros2 topic pub /estop std_msgs/msg/Bool "{data: true}"`` with its default QoS).
+    ``true`` latches: 0 V at once, and it stays; ``false`` does NOT clear it (it is only
+    counted, ``estop_false_ignored``).
+  * ``~/reset_estop`` (std_srvs/Trigger, node-private: ``/sabertooth_driver/reset_estop``):
+    clears the latch; refused (success false, says why) while an e-stop ``true`` arrived
+    less than 1.0 s ago (steady clock: an e-stop source repeats ``true`` at >= 2 Hz while it
+    is active); not latched: success, 'e-stop was not active'. After a reset the wheels stay
+    at 0 V until a new command arrives.
+  * ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, out, every ``diagnostics_period_s``):
+    one status with a fixed key set: link state, packets, errors, rejected commands by cause,
+    age of the last command, ``estop`` (latched/clear), ``estop_true_received``,
+    ``estop_false_ignored``, ``command_publishers``, battery voltages, currents, temperatures.
 
-Parameters: see :data:`PARAMETERS` (``ros2 param describe`` shows descriptions and ranges).
-A bad configuration stops the node at start (exit code 2) with an error naming the parameter.
+Parameters: :data:`testbed_drivers.sabertooth.parameters.SCHEMA` (``ros2 param describe``
+shows descriptions and rules). The parameter files and ``-p`` overrides are checked before the
+node runs (testbed_common.nodes.parameters): an unknown key, a missing required one, a broken
+rule or a section that matches no node stops the node at start (exit code 2) with an error
+naming the file, the key and the rule; the effective values are logged. Only
+``command_timeout_s`` can be set at run time (``ros2 param set``; checked, then applied at the
+next command period); every other parameter is read-only (``voltage_limit_v`` too: the
+controller's ``e_max_V`` is set to the same value at start).
 Command streaming and watchdogs run on a steady (wall) clock timer, independent of
 ``use_sim_time``.
 """
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, Float64MultiArray
+from std_srvs.srv import Trigger
 
+from testbed_common.nodes.parameters import NodeParameters
 from testbed_drivers import diagnostics as diag
-from testbed_drivers.nodes.spin import record_signals, spin_until_signal
-from testbed_drivers.sabertooth.bus import SabertoothDriverCore
-from testbed_drivers.sabertooth.config import BAUD_RATES, PROTOCOLS, SabertoothConfig
+from testbed_drivers.nodes.spin import run_driver
+from testbed_drivers.sabertooth.bus import MULTIPLE_WRITERS, SabertoothDriverCore
+from testbed_drivers.sabertooth.config import SabertoothConfig
+from testbed_drivers.sabertooth.parameters import NODE_NAME, SCHEMA
 
-NODE_NAME = 'sabertooth_driver'
-T = ParameterType
-
-
-def _frange(lo, hi):
-    return {'floating_point_range': [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]}
-
-
-def _irange(lo, hi):
-    return {'integer_range': [IntegerRange(from_value=lo, to_value=hi, step=1)]}
-
-
-# name: (default, type, read_only, description, extra descriptor fields)
-PARAMETERS = {
-    'port': ('/dev/testbed_sabertooth', T.PARAMETER_STRING, True,
-             'Serial device of the Sabertooth line (udev name), opened exclusively.', {}),
-    'baud': (115200, T.PARAMETER_INTEGER, True,
-             'Baud rate in bit/s; must match DEScribe.', {
-                 'additional_constraints': f'one of {list(BAUD_RATES)}'}),
-    'protocol': ('packet_crc', T.PARAMETER_STRING, True,
-                 'packet_crc (default), packet_checksum or legacy (4-byte, fallback).', {
-                     'additional_constraints': f'one of {list(PROTOCOLS)}'}),
-    'wheel_addresses': ([128, 128, 129], T.PARAMETER_INTEGER_ARRAY, True,
-                        'Sabertooth address (128..135) of wheels x, y, z.', {}),
-    'wheel_channels': ([1, 2, 1], T.PARAMETER_INTEGER_ARRAY, True,
-                       'Motor channel (1 or 2) of wheels x, y, z; each (address, channel) once.',
-                       {}),
-    'wheel_signs': ([1.0, 1.0, 1.0], T.PARAMETER_DOUBLE_ARRAY, True,
-                    'Sign (+1/-1) applied to the voltage of wheels x, y, z (motor polarity).', {}),
-    'voltage_limit_v': (12.0, T.PARAMETER_DOUBLE, False,
-                        'Commands are clamped to +-this voltage, V.', _frange(0.0, 33.6)),
-    'compensation_mode': ('battery', T.PARAMETER_STRING, True,
-                          "'battery': V_ref = battery voltage read back (Get); 'fixed': V_ref = "
-                          'fixed_compensation_v (DEScribe Fixed Battery Compensation).', {}),
-    'fixed_compensation_v': (24.0, T.PARAMETER_DOUBLE, True,
-                             'Full-scale output voltage with fixed compensation, V.',
-                             _frange(1.0, 33.6)),
-    'min_battery_v': (6.0, T.PARAMETER_DOUBLE, True,
-                      'Battery read-backs below this are not trusted for compensation, V.',
-                      _frange(0.0, 33.6)),
-    'rate_hz': (100.0, T.PARAMETER_DOUBLE, True,
-                'Command streaming rate, Hz.', _frange(1.0, 400.0)),
-    'command_timeout_s': (0.25, T.PARAMETER_DOUBLE, False,
-                          'A command older than this is stale: output 0 V, s.',
-                          _frange(0.01, 10.0)),
-    'serial_timeout_s': (0.1, T.PARAMETER_DOUBLE, True,
-                         "Sabertooth's own serial timeout set at start (a few periods), s.",
-                         _frange(0.001, 16.383)),
-    'telemetry_period_s': (1.0, T.PARAMETER_DOUBLE, True,
-                           'Period of battery/current/temperature read-back, s.',
-                           _frange(0.1, 60.0)),
-    'reconnect_initial_s': (0.2, T.PARAMETER_DOUBLE, True,
-                            'First reconnect delay (doubles up to reconnect_max_s), s.',
-                            _frange(0.01, 10.0)),
-    'reconnect_max_s': (2.0, T.PARAMETER_DOUBLE, True,
-                        'Largest reconnect delay, s.', _frange(0.01, 60.0)),
-    'diagnostics_period_s': (1.0, T.PARAMETER_DOUBLE, True,
-                             'Period of /diagnostics messages, s.', _frange(0.05, 60.0)),
-}
+COMMAND_TOPIC = 'wheels/voltage_cmd'
+COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+#: The two e-stop subscriptions (one callback): a latched publisher and ``ros2 topic pub``.
+ESTOP_QOS = (QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL),
+             QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE))
+WRITER_CHECK_PERIOD_S = 0.1
 
 
 class SabertoothDriverNode(Node):
@@ -98,37 +70,26 @@ class SabertoothDriverNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        for name, (default, ptype, ro, text, extra) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(
-                name=name, type=ptype, description=text, read_only=ro, **extra))
-        prm = {name: self.get_parameter(name).value for name in PARAMETERS}
-        cfg = SabertoothConfig(
-            port=prm['port'], baud=int(prm['baud']), protocol=prm['protocol'],
-            wheel_addresses=[int(a) for a in prm['wheel_addresses']],
-            wheel_channels=[int(c) for c in prm['wheel_channels']],
-            wheel_signs=[float(s) for s in prm['wheel_signs']],
-            voltage_limit_v=prm['voltage_limit_v'], compensation_mode=prm['compensation_mode'],
-            fixed_compensation_v=prm['fixed_compensation_v'],
-            min_battery_v=prm['min_battery_v'], rate_hz=prm['rate_hz'],
-            command_timeout_s=prm['command_timeout_s'],
-            serial_timeout_s=prm['serial_timeout_s'],
-            telemetry_period_s=prm['telemetry_period_s'],
-            reconnect_initial_s=prm['reconnect_initial_s'],
-            reconnect_max_s=prm['reconnect_max_s'])
-        self.core = SabertoothDriverCore(cfg)   # validates: ValueError names the parameter
+        self.params = NodeParameters(self, SCHEMA, self._apply_changes)
+        values = self.params.values
+        try:
+            cfg = SabertoothConfig.from_values(values)
+            self.core = SabertoothDriverCore(cfg)   # cross-parameter rules: ValueError
+        except ValueError as exc:
+            raise self.params.error(exc) from None
         self.cfg = cfg
-        self.add_on_set_parameters_callback(self._on_set)
-        cmd_qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                             reliability=ReliabilityPolicy.RELIABLE)
-        estop_qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                               reliability=ReliabilityPolicy.RELIABLE,
-                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.create_subscription(Float64MultiArray, 'wheels/voltage_cmd', self._on_cmd, cmd_qos)
-        self.create_subscription(Bool, 'estop', self._on_estop, estop_qos)
+        self.params.log_effective()
+        self._cmd_sub = self.create_subscription(Float64MultiArray, COMMAND_TOPIC,
+                                                 self._on_cmd, COMMAND_QOS)
+        for qos in ESTOP_QOS:
+            self.create_subscription(Bool, 'estop', self._on_estop, qos)
+        self.create_service(Trigger, '~/reset_estop', self._on_reset_estop)
         self.diag_pub = self.create_publisher(DiagnosticArray, diag.TOPIC, 10)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0 / cfg.rate_hz, self._on_tick, clock=steady)
-        self.create_timer(prm['diagnostics_period_s'], self._publish_diagnostics, clock=steady)
+        self.create_timer(values['diagnostics_period_s'], self._publish_diagnostics, clock=steady)
+        self.create_timer(WRITER_CHECK_PERIOD_S, self._check_writers, clock=steady)
+        self._last_diag = None
         self._link_up = None
         self.hardware_id = f'sabertooth2x32@{cfg.port} addresses {cfg.addresses}'
         self.get_logger().info(
@@ -136,26 +97,50 @@ class SabertoothDriverNode(Node):
             f'{cfg.rate_hz:g} Hz, wheels x,y,z -> '
             + ', '.join(f'{a}/M{c}' for a, c in zip(cfg.wheel_addresses, cfg.wheel_channels)))
 
-    def _on_set(self, params):
-        for prm in params:
-            if prm.name == 'voltage_limit_v':
-                self.core.cfg.voltage_limit_v = float(prm.value)
-            elif prm.name == 'command_timeout_s':
-                self.core.gate.command_timeout_s = float(prm.value)
-        return SetParametersResult(successful=True)
+    def _apply_changes(self, changes):
+        """NodeParameters' run-time hook: the core checks the whole configuration and stages
+        the change for its next period ('' or the rule broken)."""
+        return self.core.stage(changes)
 
     def _on_cmd(self, msg):
         ok, reason = self.core.set_command(msg.data)
         if not ok:
             self.get_logger().warning(
-                f'rejected wheels/voltage_cmd ({reason}); output 0 V '
+                f'rejected {self._cmd_sub.topic_name} ({reason}); output 0 V '
                 f'[{self.core.gate.rejected} rejected so far]', throttle_duration_sec=1.0)
 
-    def _on_estop(self, msg):
-        if bool(msg.data) != self.core.gate.estop:
-            self.get_logger().warning('e-stop ACTIVE: wheels at 0 V' if msg.data
-                                      else 'e-stop cleared')
-        self.core.set_estop(msg.data)
+    def _on_estop(self, msg, info):
+        stamp, seq = info.get('source_timestamp'), info.get('publication_sequence_number')
+        verdict = self.core.on_estop(bool(msg.data), key=(stamp, seq) if stamp else None)
+        if verdict == 'latched':
+            self.get_logger().error('e-stop LATCHED: wheels at 0 V; clear it with '
+                                    f'{self.get_fully_qualified_name()}/reset_estop once the '
+                                    'e-stop source has stopped')
+        elif verdict == 'false' and self.core.gate.estop:
+            self.get_logger().warning('estop false received and ignored: the e-stop stays '
+                                      'latched until ~/reset_estop', throttle_duration_sec=1.0)
+        self._publish_on_change()
+
+    def _on_reset_estop(self, request, response):
+        response.success, response.message = self.core.reset_estop()
+        if response.success:        # (rclpy: one severity per call site)
+            self.get_logger().info(f'~/reset_estop: {response.message}')
+        else:
+            self.get_logger().warning(f'~/reset_estop: {response.message}')
+        self._publish_on_change()
+        return response
+
+    def _check_writers(self):
+        count = self._cmd_sub.get_publisher_count()
+        change = self.core.set_command_publishers(count)
+        if change == 'conflict':
+            self.get_logger().error(f'{MULTIPLE_WRITERS} ({self._cmd_sub.topic_name}: {count} '
+                                    f'publishers): output 0 V until one is left')
+        elif change == 'resolved':
+            self.get_logger().info(f'{self._cmd_sub.topic_name}: {count} publisher(s) again: '
+                                   'commands apply again from the next one')
+        if change:
+            self._publish_on_change()
 
     def _on_tick(self):
         self.core.step()
@@ -167,12 +152,21 @@ class SabertoothDriverNode(Node):
             else:
                 self.get_logger().error(f'serial link down: {self.core.port.last_error}')
             self._link_up = up
+            self._publish_on_change()
         elif not up:
             self.get_logger().error(f'serial link down: {self.core.port.last_error}',
                                     throttle_duration_sec=5.0)
 
+    def _publish_on_change(self):
+        """/diagnostics at once when the level or the message changed (an e-stop, a second
+        writer, a link change, a reset), not only at the periodic rate."""
+        level, message, _ = self.core.status()
+        if (level, message) != self._last_diag:
+            self._publish_diagnostics()
+
     def _publish_diagnostics(self):
         level, message, values = self.core.status()
+        self._last_diag = (level, message)
         st = diag.status(f'{self.get_name()}: Sabertooth 2x32 bus', level, message,
                          self.hardware_id, values)
         self.diag_pub.publish(diag.array([st], self.get_clock().now().to_msg()))
@@ -183,23 +177,16 @@ class SabertoothDriverNode(Node):
 
 
 def main(args=None):
-    """Entry point (console script ``sabertooth_driver``); returns the process exit code."""
-    record_signals()
-    rclpy.init(args=args)
-    try:
-        node = SabertoothDriverNode()
-    except Exception as exc:  # noqa: B902 - any configuration error must stop the node
-        text = f'bad configuration: {exc}'
-        rclpy.logging.get_logger(NODE_NAME).fatal(text)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        spin_until_signal(node)      # a real error propagates after the zero below
-    finally:
-        node.shutdown_outputs()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Entry point (console script ``sabertooth_driver``); returns the process exit code.
+
+    Spins until SIGINT or SIGTERM (nodes/spin.py), then ``shutdown_outputs()`` (0 V on every
+    channel, then close the port) with every further signal ignored, so a second Ctrl-C or
+    launch's SIGTERM cannot cut it; exit code 0 (2: bad configuration, 1: shutdown_outputs
+    raised).
+    """
+    return run_driver(SabertoothDriverNode, args, name=NODE_NAME, config_errors=(Exception,),
+                      config_code=2, config_prefix='bad configuration: ',
+                      safe_stop=SabertoothDriverNode.shutdown_outputs)
 
 
 if __name__ == '__main__':

@@ -26,6 +26,18 @@ every open the node waits for a hello frame (Arduino auto-reset) and checks that
 full-scale ranges and counts per revolution match the parameters before publishing anything;
 corrupted frames are counted and dropped; a pulled cable gives ERROR diagnostics and a
 reconnect when the device returns.
+
+Parameters: :data:`testbed_drivers.sensor_link.parameters.SCHEMA` (``ros2 param describe``
+shows descriptions and rules). The parameter files and ``-p`` overrides are checked before the
+node runs (testbed_common.nodes.parameters): an unknown key, a missing required one (``port``,
+``wheel_directions``), a broken rule or a section that matches no node stops the node at start
+with an error naming the file, the key and the rule; the effective values are logged. Settable
+at run time (``ros2 param set``, checked against the rule): ``hello_timeout_s``,
+``link_timeout_s`` and ``stuck_samples`` (diagnostics thresholds, used from the next
+diagnostics period); every other parameter is read-only.
+
+/diagnostics: one status per port with a fixed key set (values of the MCU status and hello
+frames read 'unknown' until the first one arrives).
 """
 import select
 import sys
@@ -33,8 +45,6 @@ import threading
 import time
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import ParameterException
 from rclpy.executors import MultiThreadedExecutor
@@ -44,8 +54,10 @@ from rclpy.time import Time
 from sensor_msgs.msg import Imu, JointState, MagneticField
 from std_srvs.srv import Trigger
 
+from testbed_common.nodes.parameters import NodeParameters
+from testbed_common.parameters.schema import ParamError
 from testbed_drivers import diagnostics as diag
-from testbed_drivers.nodes.spin import record_signals, spin_until_signal
+from testbed_drivers.nodes.spin import run_driver
 from testbed_drivers.sensor_link import messages as m
 from testbed_drivers.sensor_link.clock_sync import ClockSync
 from testbed_drivers.sensor_link.encoders import WheelEncoders, wrap_u32_delta
@@ -54,14 +66,12 @@ from testbed_drivers.sensor_link.gy80 import (ADXL_DEVID, CalibrationError, Conf
                                               estimate_gyro_bias, GYRO_ZERO_RATE_LEVEL_DPS,
                                               Gy80Config, Gy80Converter, HMC_ID, L3G_WHO_AM_I,
                                               rotation_matrix)
+from testbed_drivers.sensor_link.parameters import (BadParameter, cross_check, NODE_NAME,
+                                                    SCHEMA, SUPPORTED_BAUDS)
 from testbed_drivers.sensor_link.parser import FrameParser
 from testbed_drivers.serial_port import SerialPort
 
-NODE_NAME = 'sensor_link_driver'
-# Standard termios rates plus the AVR-exact 250k/500k/1M (16 MHz / 16 / n); 57600 is the
-# ROSArduinoBridge default. Native-USB boards (CDC-ACM) ignore the rate.
-SUPPORTED_BAUDS = (2400, 9600, 19200, 38400, 57600, 115200, 230400, 250000, 500000, 1000000)
-IDENTITY = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+__all__ = ['NODE_NAME', 'SensorLinkDriver', 'SUPPORTED_BAUDS', 'main']
 
 # Link states reported on /diagnostics
 DISCONNECTED = 'disconnected'
@@ -70,82 +80,22 @@ STREAMING = 'streaming'
 CONFIG_MISMATCH = 'configuration mismatch'
 
 
-def _float_range(lo, hi):
-    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-
-
-def _int_range(lo, hi):
-    return [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-
-
-# name: (default, description, extra descriptor fields)
-PARAMETERS = {
-    'port': ('/dev/testbed_sensors', 'serial device of the sensor MCU (udev symlink)', {}),
-    'baud': (250000, 'serial rate in bit/s, one of ' + ', '.join(map(str, SUPPORTED_BAUDS)),
-             {'additional_constraints': f'one of {SUPPORTED_BAUDS}'}),
-    'frame_id': ('imu_link', 'frame_id of imu/data_raw and imu/mag', {}),
-    'gyro_full_scale_dps': (250, 'L3G4200D full scale in dps (250, 500, 2000)',
-                            {'additional_constraints': 'one of 250, 500, 2000'}),
-    'accel_range_g': (2, 'ADXL345 range in g (2, 4, 8, 16)',
-                      {'additional_constraints': 'one of 2, 4, 8, 16'}),
-    'accel_full_resolution': (True, 'ADXL345 FULL_RES (3.9 mg/LSB at every range)', {}),
-    'mag_gain_lsb_per_gauss': (1090, 'HMC5883L gain in LSB/gauss (1370, 1090, 820, 660, 440, '
-                               '390, 330, 230)', {'additional_constraints': 'HMC5883L table'}),
-    'gyro_axes': (IDENTITY, 'R_imu_link_chip for the L3G4200D, row-major 3x3 rotation', {}),
-    'accel_axes': (IDENTITY, 'R_imu_link_chip for the ADXL345, row-major 3x3 rotation', {}),
-    'mag_axes': (IDENTITY, 'R_imu_link_chip for the HMC5883L, row-major 3x3 rotation', {}),
-    'mag_hard_iron_t': ([0.0, 0.0, 0.0], 'hard-iron offset h in T (imu_link frame)', {}),
-    'mag_soft_iron': (IDENTITY, 'soft-iron matrix S, B = S (b - h), row-major 3x3', {}),
-    'angular_velocity_stddev_rad_s': (0.0, 'gyro noise sigma; 0 = datasheet value',
-                                      {'floating_point_range': _float_range(0, 10)}),
-    'linear_acceleration_stddev_m_s2': (0.0, 'accel noise sigma; 0 = datasheet value',
-                                        {'floating_point_range': _float_range(0, 100)}),
-    'magnetic_field_stddev_t': (0.0, 'mag noise sigma; 0 = datasheet value',
-                                {'floating_point_range': _float_range(0, 1e-3)}),
-    'wheel_names': (['wheel_x', 'wheel_y', 'wheel_z'], 'JointState names of encoders 0, 1, 2',
-                    {}),
-    'wheel_directions': ([1, 1, 1], '+1/-1 per encoder: sign of count vs wheel angle', {}),
-    'counts_per_revolution': (4096, 'quadrature counts (x4) per wheel revolution; must match '
-                              'the hello frame', {'integer_range': _int_range(1, 1 << 30)}),
-    'max_wheel_speed_rad_s': (700.0, 'fastest physically possible wheel speed (spike bound)',
-                              {'floating_point_range': _float_range(1, 1e5)}),
-    'max_wheel_accel_rad_s2': (2000.0, 'largest possible wheel acceleration (spike bound); '
-                               '0 disables the acceleration test',
-                               {'floating_point_range': _float_range(0, 1e7)}),
-    'encoder_margin_counts': (4, 'tolerance added to the spike bounds, counts',
-                              {'integer_range': _int_range(0, 1 << 20)}),
-    'velocity_window_s': (0.02, 'wheel speed = count difference over at least this MCU time',
-                          {'floating_point_range': _float_range(0, 1)}),
-    'gyro_bias_window_s': (1.0, 'duration of the at-rest gyro bias estimate (start-up and '
-                           'service), s', {'floating_point_range': _float_range(0.05, 60)}),
-    'gyro_bias_max_std_rad_s': (0.015, 'refuse the bias estimate above this gyro std (moving)',
-                                {'floating_point_range': _float_range(1e-6, 1)}),
-    'gyro_bias_at_startup': (True, 'estimate the gyro bias after the first hello; imu/data_raw '
-                             'is held back during the window', {}),
-    'hello_timeout_s': (3.0, 'ERROR if no hello frame this long after opening the port',
-                        {'floating_point_range': _float_range(0.1, 60)}),
-    'link_timeout_s': (0.5, 'ERROR if no valid frame for this long while streaming',
-                       {'floating_point_range': _float_range(0.01, 60)}),
-    'reconnect_backoff_initial_s': (0.2, 'first retry delay after a failed open',
-                                    {'floating_point_range': _float_range(0.01, 60)}),
-    'reconnect_backoff_max_s': (2.0, 'longest retry delay (doubling back-off)',
-                                {'floating_point_range': _float_range(0.01, 600)}),
-    'diagnostics_period_s': (1.0, 'period of /diagnostics',
-                             {'floating_point_range': _float_range(0.05, 60)}),
-    'stuck_samples': (200, 'WARN when a sensor repeats identical registers this many samples',
-                      {'integer_range': _int_range(2, 1 << 30)}),
-}
-
-
 class SensorLinkDriver(Node):
     """Reads one sensor MCU and publishes IMU, magnetometer, wheel states and diagnostics."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        for name, (default, text, extra) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(
-                name=name, description=text, read_only=True, **extra))
-        self._configure()
+        # run-time changes (the diagnostics thresholds) need no staging: the diagnostics
+        # timer reads them through p() from the next period on
+        try:
+            self.params = NodeParameters(self, SCHEMA, lambda changes: '')
+        except ParamError as exc:
+            raise BadParameter(exc) from None
+        try:
+            self._configure()
+        except ConfigError as exc:     # a cross-parameter rule: name the file too
+            raise BadParameter(self.params.error(exc), exc.parameter) from None
+        self.params.log_effective()
         self._lock = threading.Lock()
         self.pub_imu = self.create_publisher(Imu, 'imu/data_raw', qos_profile_sensor_data)
         self.pub_mag = self.create_publisher(MagneticField, 'imu/mag', qos_profile_sensor_data)
@@ -162,17 +112,15 @@ class SensorLinkDriver(Node):
         self._thread.start()
 
     def p(self, name):
-        """Return the value of parameter ``name``."""
-        return self.get_parameter(name).value
+        """Return the value of parameter ``name`` in effect (checked against its rule)."""
+        return self.params.values[name]
 
     # ---------------------------------------------------------------- configuration
     def _configure(self):
-        """Validate parameters; raise ConfigError naming the first bad one."""
+        """Build the cores from the parameters (each already within its rule: the schema);
+        raise ConfigError naming the first parameter that breaks a rule across parameters."""
+        cross_check(self.params.values)
         baud = self.p('baud')
-        if baud not in SUPPORTED_BAUDS:
-            raise ConfigError('baud', f'{baud} is not supported (choose {SUPPORTED_BAUDS})')
-        if not self.p('port'):
-            raise ConfigError('port', 'is empty')
         self.gy80 = Gy80Config(gyro_full_scale_dps=self.p('gyro_full_scale_dps'),
                                accel_range_g=self.p('accel_range_g'),
                                accel_full_resolution=self.p('accel_full_resolution'),
@@ -180,21 +128,11 @@ class SensorLinkDriver(Node):
         axes = {n: rotation_matrix(self.p(n), n)
                 for n in ('gyro_axes', 'accel_axes', 'mag_axes')}
         hard = self.p('mag_hard_iron_t')
-        if len(hard) != 3:
-            raise ConfigError('mag_hard_iron_t', f'needs 3 numbers, got {len(hard)}')
         soft = self.p('mag_soft_iron')
-        if len(soft) != 9 or abs(np.linalg.det(np.reshape(soft, (3, 3)))) < 1e-9:
-            raise ConfigError('mag_soft_iron', 'needs 9 numbers forming an invertible matrix')
         self.converter = Gy80Converter(self.gy80, axes['gyro_axes'], axes['accel_axes'],
                                        axes['mag_axes'], hard, np.reshape(soft, (3, 3)))
         self.wheel_names = list(self.p('wheel_names'))
-        if len(self.wheel_names) != 3 or len(set(self.wheel_names)) != 3:
-            raise ConfigError('wheel_names', f'needs 3 distinct names, got {self.wheel_names}')
         directions = list(self.p('wheel_directions'))
-        if len(directions) != 3 or any(d not in (-1, 1) for d in directions):
-            raise ConfigError('wheel_directions', f'needs three of +1/-1, got {directions}')
-        if self.p('reconnect_backoff_max_s') < self.p('reconnect_backoff_initial_s'):
-            raise ConfigError('reconnect_backoff_max_s', 'is below reconnect_backoff_initial_s')
         self.encoders = WheelEncoders(
             self.p('counts_per_revolution'), self.p('max_wheel_speed_rad_s'),
             self.p('max_wheel_accel_rad_s2'), self.p('encoder_margin_counts'),
@@ -206,7 +144,6 @@ class SensorLinkDriver(Node):
         self.frame_id = self.p('frame_id')
         self._bias_max_std = self.p('gyro_bias_max_std_rad_s')
         self._bias_max = GYRO_ZERO_RATE_LEVEL_DPS[self.gy80.gyro_full_scale_dps] * DEG_TO_RAD
-        self._stuck_limit = self.p('stuck_samples')
         # link state (reader thread writes, timer reads under the lock)
         self.state = DISCONNECTED
         self.state_detail = ''
@@ -550,9 +487,10 @@ class SensorLinkDriver(Node):
             warnings = []
             if new_errors:
                 warnings.append(f'{new_errors} corrupted frames dropped')
-            if any(v >= self._stuck_limit for v in stuck.values()):
+            limit = self.p('stuck_samples')          # settable: read at every period
+            if any(v >= limit for v in stuck.values()):
                 warnings.append('sensor output stuck: ' + ', '.join(
-                    k for k, v in stuck.items() if v >= self._stuck_limit))
+                    k for k, v in stuck.items() if v >= limit))
             if self._bias_status.startswith('failed'):
                 warnings.append('gyro bias ' + self._bias_status)
             if warnings:
@@ -595,18 +533,24 @@ class SensorLinkDriver(Node):
             'port_last_error': self.port.last_error,
             'internal_errors': c['internal_errors'],
         }
-        if status is not None:
-            values.update({
-                'mcu_i2c_errors': status.i2c_errors,
-                'mcu_loop_overruns': status.loop_overruns,
-                'mcu_missed_quadrature': list(status.missed_quadrature),
-                'mcu_tx_dropped': status.tx_dropped,
-                'mcu_loop_time_mean_us': status.loop_time_mean_us,
-                'mcu_loop_time_max_us': status.loop_time_max_us,
-            })
-        if hello is not None:
-            values['firmware_version'] = f'{hello.fw_major}.{hello.fw_minor}.{hello.fw_patch}'
-            values['hw_quadrature'] = bool(hello.flags & m.HELLO_FLAG_HW_QUADRATURE)
+        # fixed key set: the MCU's status and hello values read 'unknown' until they arrive
+        unknown = 'unknown'
+        values.update({
+            'mcu_i2c_errors': unknown if status is None else status.i2c_errors,
+            'mcu_loop_overruns': unknown if status is None else status.loop_overruns,
+            'mcu_missed_quadrature': (unknown if status is None
+                                      else list(status.missed_quadrature)),
+            'mcu_tx_dropped': unknown if status is None else status.tx_dropped,
+            'mcu_loop_time_mean_us': unknown if status is None else status.loop_time_mean_us,
+            'mcu_loop_time_max_us': unknown if status is None else status.loop_time_max_us,
+            'firmware_version': (unknown if hello is None
+                                 else f'{hello.fw_major}.{hello.fw_minor}.{hello.fw_patch}'),
+            'hw_quadrature': (unknown if hello is None
+                              else bool(hello.flags & m.HELLO_FLAG_HW_QUADRATURE)),
+        })
+        for key in ('link_detail', 'port_last_error'):
+            if len(str(values[key])) > 200:
+                values[key] = str(values[key])[:197] + '...'
         st = diag.status(f'{NODE_NAME}: {self.port.port}', level, message, self.port.port,
                          values)
         self.pub_diag.publish(diag.array([st], stamp=self.get_clock().now().to_msg()))
@@ -621,21 +565,16 @@ class SensorLinkDriver(Node):
 
 
 def main(args=None):
-    """Run the node (Jazzy pattern); exit 1 with an error naming a bad parameter."""
-    record_signals()
-    rclpy.init(args=args)
-    try:
-        node = SensorLinkDriver()
-    except (ConfigError, ParameterException) as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f'bad parameter {exc}')
-        rclpy.try_shutdown()
-        sys.exit(1)
-    executor = MultiThreadedExecutor(num_threads=2)
-    try:
-        spin_until_signal(node, executor=executor)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    """Run the node until SIGINT or SIGTERM (nodes/spin.py: no traceback and exit code 0 at
+    any moment, further signals ignored during the clean-up); exit 2 with an error naming a
+    bad parameter (its file, key and rule), as every node of the suite."""
+    code = run_driver(SensorLinkDriver, args, name=NODE_NAME,
+                      config_errors=(ConfigError, ParamError, ParameterException),
+                      config_code=2,
+                      config_prefix='bad parameter ',
+                      executor=lambda: MultiThreadedExecutor(num_threads=2))
+    if code:
+        sys.exit(code)          # (``python -m`` ignores a return value)
 
 
 if __name__ == '__main__':

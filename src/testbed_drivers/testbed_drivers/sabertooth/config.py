@@ -1,17 +1,34 @@
 """Validated configuration of the Sabertooth bus (pure Python, no rclpy).
 
 Every check raises ``ValueError`` whose message starts with the offending parameter name, so
-the node can stop at start-up with an error that names the parameter.
+the node can stop at start-up with an error that names the parameter. The per-parameter rules
+and the defaults are the node's schema (:data:`testbed_drivers.sabertooth.parameters.SCHEMA`);
+the rules across parameters are here (:meth:`SabertoothConfig.validate`).
 """
-from dataclasses import dataclass, field
-import math
+from dataclasses import dataclass, field, fields, replace
 
-from testbed_drivers.sabertooth.protocol import ADDRESS_MAX, ADDRESS_MIN
+from testbed_drivers.sabertooth.parameters import (BAUD_RATES, COMPENSATION_MODES, default,
+                                                   PROTOCOLS, SCHEMA, WHEEL_NAMES)
 
-PROTOCOLS = ('packet_crc', 'packet_checksum', 'legacy')
-BAUD_RATES = (2400, 9600, 19200, 38400, 115200)
-COMPENSATION_MODES = ('battery', 'fixed')
-WHEEL_NAMES = ('x', 'y', 'z')
+__all__ = ['BAUD_RATES', 'BENCH', 'COMPENSATION_MODES', 'PROTOCOLS', 'SabertoothConfig',
+           'WHEEL_NAMES']
+
+#: The lab's bench wiring (config/sabertooth.yaml), the dataclass's values of the parameters
+#: the node requires (they have no default in the schema: the node never guesses them); for
+#: tests and benches that build a config in code.
+BENCH = {'port': '/dev/testbed_sabertooth', 'wheel_addresses': [128, 128, 129],
+         'wheel_channels': [1, 2, 1], 'wheel_signs': [1.0, 1.0, 1.0], 'voltage_limit_v': 12.0}
+
+
+def _d(name):
+    return field(default_factory=lambda: default(name)) if isinstance(
+        SCHEMA[name].default, (list, tuple)) else field(default=default(name))
+
+
+def _bench(name):
+    value = BENCH[name]
+    return field(default_factory=lambda: list(value)) if isinstance(value, list) else \
+        field(default=value)
 
 
 @dataclass
@@ -20,76 +37,67 @@ class SabertoothConfig:
 
     ``wheel_addresses[i]``, ``wheel_channels[i]`` and ``wheel_signs[i]`` map wheel ``i``
     (order x, y, z) onto a driver address (128..135), a channel (1 or 2) and a sign (+1/-1).
+    Defaults: the schema's (:mod:`~testbed_drivers.sabertooth.parameters`), and :data:`BENCH`
+    for the parameters the node requires.
     """
 
-    port: str = '/dev/testbed_sabertooth'
-    baud: int = 115200
-    protocol: str = 'packet_crc'
-    wheel_addresses: list = field(default_factory=lambda: [128, 128, 129])
-    wheel_channels: list = field(default_factory=lambda: [1, 2, 1])
-    wheel_signs: list = field(default_factory=lambda: [1.0, 1.0, 1.0])
-    voltage_limit_v: float = 12.0
-    compensation_mode: str = 'battery'
-    fixed_compensation_v: float = 24.0
-    min_battery_v: float = 6.0
-    rate_hz: float = 100.0
-    command_timeout_s: float = 0.25
-    serial_timeout_s: float = 0.1
-    telemetry_period_s: float = 1.0
-    reconnect_initial_s: float = 0.2
-    reconnect_max_s: float = 5.0
+    port: str = _bench('port')
+    baud: int = _d('baud')
+    protocol: str = _d('protocol')
+    wheel_addresses: list = _bench('wheel_addresses')
+    wheel_channels: list = _bench('wheel_channels')
+    wheel_signs: list = _bench('wheel_signs')
+    voltage_limit_v: float = _bench('voltage_limit_v')
+    compensation_mode: str = _d('compensation_mode')
+    fixed_compensation_v: float = _d('fixed_compensation_v')
+    min_battery_v: float = _d('min_battery_v')
+    rate_hz: float = _d('rate_hz')
+    command_timeout_s: float = _d('command_timeout_s')
+    serial_timeout_s: float = _d('serial_timeout_s')
+    telemetry_period_s: float = _d('telemetry_period_s')
+    reconnect_initial_s: float = _d('reconnect_initial_s')
+    reconnect_max_s: float = _d('reconnect_max_s')
+
+    @classmethod
+    def from_values(cls, values):
+        """The config of the node's parameter values (``{name: value}``, the schema's names;
+        the node-only ones are left out)."""
+        return cls(**{f.name: values[f.name] for f in fields(cls)})
+
+    def changed(self, changes):
+        """A validated copy with ``changes`` (``{field: value}``) applied; ValueError naming
+        the parameter if the result breaks a rule."""
+        return replace(self, **changes).validate()
 
     def validate(self):
-        """Raise ``ValueError`` naming the parameter if anything is wrong; return self."""
-        if not isinstance(self.port, str) or not self.port:
-            raise ValueError(f'port: must be a non-empty device path, got {self.port!r}')
-        if self.baud not in BAUD_RATES:
-            raise ValueError(f'baud: {self.baud!r} is not a Sabertooth 2x32 baud rate; '
-                             f'use one of {list(BAUD_RATES)}')
-        if self.protocol not in PROTOCOLS:
-            raise ValueError(f'protocol: unknown protocol {self.protocol!r}; '
-                             f'use one of {list(PROTOCOLS)}')
-        n = len(WHEEL_NAMES)
-        for name in ('wheel_addresses', 'wheel_channels', 'wheel_signs'):
-            seq = getattr(self, name)
-            if len(seq) != n:
-                raise ValueError(f'{name}: needs exactly {n} entries (wheels x, y, z), '
-                                 f'got {len(seq)} ({list(seq)!r}); a wheel is missing')
-        for i, a in enumerate(self.wheel_addresses):
-            if not isinstance(a, int) or isinstance(a, bool) or not \
-                    ADDRESS_MIN <= a <= ADDRESS_MAX:
-                raise ValueError(f'wheel_addresses: entry {i} (wheel {WHEEL_NAMES[i]}) = {a!r} '
-                                 f'is outside the packet-serial range '
-                                 f'{ADDRESS_MIN}..{ADDRESS_MAX}')
-        for i, c in enumerate(self.wheel_channels):
-            if c not in (1, 2):
-                raise ValueError(f'wheel_channels: entry {i} (wheel {WHEEL_NAMES[i]}) = {c!r}; '
-                                 f'a channel is 1 or 2')
-        for i, s in enumerate(self.wheel_signs):
-            if s not in (1, -1):
-                raise ValueError(f'wheel_signs: entry {i} (wheel {WHEEL_NAMES[i]}) = {s!r}; '
-                                 f'a sign is +1 or -1')
+        """Raise ``ValueError`` naming the parameter if anything is wrong; return self.
+
+        First every field's own rule (the schema's; values are normalized: integers, floats,
+        lists), then the rules across fields."""
+        for f in fields(self):
+            p = SCHEMA[f.name]
+            value, why = p.normalize(getattr(self, f.name))
+            if why:
+                if f.name in ('wheel_addresses', 'wheel_channels', 'wheel_signs') and \
+                        'elements' in why:
+                    why += ' (wheels x, y, z); a wheel is missing'
+                raise ValueError(f'{f.name}: {why} (rule: {p.rule()})')
+            setattr(self, f.name, value)
         seen = {}
         for i, key in enumerate(zip(self.wheel_addresses, self.wheel_channels)):
             if key in seen:
                 raise ValueError(f'wheel_channels: wheels {WHEEL_NAMES[seen[key]]} and '
                                  f'{WHEEL_NAMES[i]} are both mapped to address {key[0]} '
-                                 f'channel {key[1]} (see also wheel_addresses)')
+                                 f'channel {key[1]} (rule: each (address, channel) once; see '
+                                 f'also wheel_addresses)')
             seen[key] = i
-        if self.compensation_mode not in COMPENSATION_MODES:
-            raise ValueError(f'compensation_mode: {self.compensation_mode!r} unknown; '
-                             f'use one of {list(COMPENSATION_MODES)}')
         if self.compensation_mode == 'battery' and self.protocol == 'legacy':
             raise ValueError("compensation_mode: 'battery' needs battery read-back, which "
                              "the legacy protocol cannot do; use 'fixed' with legacy")
-        self._positive('voltage_limit_v', self.voltage_limit_v)
-        self._positive('fixed_compensation_v', self.fixed_compensation_v)
-        self._positive('rate_hz', self.rate_hz)
-        self._positive('command_timeout_s', self.command_timeout_s)
-        self._positive('serial_timeout_s', self.serial_timeout_s)
-        self._positive('telemetry_period_s', self.telemetry_period_s)
-        self._positive('reconnect_initial_s', self.reconnect_initial_s)
-        self._positive('reconnect_max_s', self.reconnect_max_s)
+        if self.reconnect_max_s < self.reconnect_initial_s:
+            raise ValueError(f'reconnect_max_s: {self.reconnect_max_s:g} s is below '
+                             f'reconnect_initial_s = {self.reconnect_initial_s:g} s (rule: '
+                             f'reconnect_max_s >= reconnect_initial_s)')
         frame = {'packet_crc': 10, 'packet_checksum': 9, 'legacy': 4}[self.protocol]
         line_limit_hz = self.baud / (10.0 * frame * len(self.wheel_addresses))
         if self.rate_hz > 0.9 * line_limit_hz:
@@ -101,14 +109,7 @@ class SabertoothConfig:
                              f'command periods at rate_hz={self.rate_hz}')
         if self.protocol == 'legacy' and self.serial_timeout_s > 12.7:
             raise ValueError('serial_timeout_s: legacy command 14 allows at most 12.7 s')
-        if self.protocol != 'legacy' and self.serial_timeout_s > 16.383:
-            raise ValueError('serial_timeout_s: Set TIMEOUT allows at most 16.383 s')
         return self
-
-    @staticmethod
-    def _positive(name, value):
-        if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise ValueError(f'{name}: must be a finite number > 0, got {value!r}')
 
     @property
     def use_crc(self):

@@ -1,0 +1,22 @@
+# refused: key=voltage_limit_v rule=is missing
+# sabertooth_driver with config/sabertooth.yaml's values and one fault: the required voltage_limit_v is not given.
+/**/sabertooth_driver:
+  ros__parameters:
+    port: /dev/testbed_sabertooth      # udev symlink (docs/hardware-setup.md); required
+    baud: 115200                       # 2400, 9600, 19200, 38400 or 115200; = DEScribe
+    protocol: packet_crc               # packet_crc | packet_checksum | legacy
+    # Wheel order x, y, z -> driver address (DIP 5 ON = 128, OFF = 129) and channel M1/M2.
+    wheel_addresses: [128, 128, 129]
+    wheel_channels: [1, 2, 1]
+    wheel_signs: [1.0, 1.0, 1.0]       # -1.0 flips a motor wired the other way round
+    #                                    read-only: the controller's e_max_V is set to it
+    compensation_mode: battery         # battery (Get battery read-back) | fixed
+    fixed_compensation_v: 24.0         # used when compensation_mode = fixed (= DEScribe)
+    min_battery_v: 6.0                 # battery read-backs below this are not trusted
+    rate_hz: 100.0                     # command stream rate
+    command_timeout_s: 0.25            # host watchdog: older commands -> 0 V; settable at run time
+    serial_timeout_s: 0.1              # Sabertooth's own timeout, set at every (re)connect
+    telemetry_period_s: 1.0            # battery / current / temperature read-back period
+    reconnect_initial_s: 0.2           # reconnect back-off: 0.2, 0.4, 0.8 ... 2.0 s
+    reconnect_max_s: 2.0
+    diagnostics_period_s: 1.0
