@@ -206,6 +206,7 @@ def bench_ros(n):
     proc = subprocess.Popen(
         [sys.executable, '-m', 'testbed_drivers.nodes.sensor_link_driver', '--ros-args',
          '-p', f'port:={link}', '-p', 'gyro_bias_at_startup:=false',
+         '-p', 'wheel_directions:=[1, 1, 1]',                # (required: the wiring)
          '-p', f'counts_per_revolution:={cpr}'],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()

@@ -9,7 +9,8 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 
 from attitude_control.laws.adaptation import (AdaptationParams, Estimators, inertia_in_set,
-                                              inertia_to_params, params_to_inertia)
+                                              inertia_to_params, params_in_set,
+                                              params_to_inertia)
 
 J_W = np.array([0.00172] * 3)
 J0 = np.array([[4.0, -0.016, 0.174], [-0.016, 33.033, 0.088], [0.174, 0.088, 33.687]])
@@ -29,6 +30,7 @@ def test_membership_against_eigenvalues():
         expected = bool(np.linalg.eigvalsh(J - np.diag(J_W))[0] > 0.0) and J.diagonal().max() \
             <= 20.0
         assert inertia_in_set(J, J_W, 20.0) == expected
+        assert params_in_set(inertia_to_params(J).tolist(), J_W.tolist(), 20.0) == expected
     asym = J0.copy()
     asym[0, 1] += 1e-9
     assert not inertia_in_set(asym, J_W, math.inf)

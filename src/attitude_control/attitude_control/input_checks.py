@@ -57,6 +57,8 @@ def _finite(values, what):
 
 def check_bound(values, limit, what, unit):
     """Every |value| <= limit, else InputError('out_of_bounds') naming the component."""
+    if max(map(abs, values)) <= limit:         # (the hot path: one pass in C)
+        return
     for i, v in enumerate(values):
         if abs(v) > limit:
             raise InputError(f'{what}[{i}] = {v:.6g} {unit} exceeds the plausible '

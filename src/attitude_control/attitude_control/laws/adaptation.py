@@ -93,6 +93,17 @@ class AdaptationParams:
     J_hat_max: float = math.inf
 
 
+def params_in_set(a, J_w, J_max):
+    """:func:`inertia_in_set` of the inertia with parameters ``a`` = [J11, J12, J13, J22, J23,
+    J33] (symmetric by construction; the hot path: six floats, no matrix)."""
+    j11, j12, j13, j22, j23, j33 = a
+    if not max(j11, j22, j33) <= J_max:
+        return False
+    d1, d2, d3 = j11 - J_w[0], j22 - J_w[1], j33 - J_w[2]
+    m3 = d1 * (d2 * d3 - j23 * j23) - j12 * (j12 * d3 - j23 * j13) + j13 * (j12 * j23 - d2 * j13)
+    return d1 > 0.0 and d1 * d2 - j12 * j12 > 0.0 and m3 > 0.0 and math.isfinite(m3)
+
+
 def inertia_in_set(J, J_w, J_max):
     """True if J (3x3) is symmetric, J - diag(J_w) is positive definite (Sylvester's criterion
     on the leading minors) and every diagonal element of J is at most J_max (kg m^2), all
@@ -125,6 +136,7 @@ class Estimators:
         self.diag_floor = params.min_diag_fraction * (self.a0[[0, 3, 5]] - self.J_w)
         self._gains_of = None
         self.updates_refused = 0        # updates that would have left the set (keep_in_set)
+        self._J_w_list = self.J_w.tolist()
         self.reset()
 
     def reset(self):
@@ -143,7 +155,8 @@ class Estimators:
         numerical margin of 1e-6 of the initial guess's mean diagonal: the smallest change
         that makes it physical); an update that breaks the upper bound is undone."""
         J = self.J_hat
-        if J is J_before or inertia_in_set(J, self.J_w, self.params.J_hat_max):
+        if J is J_before or params_in_set(self.a_hat.tolist(), self._J_w_list,
+                                          self.params.J_hat_max):
             return
         self.updates_refused += 1
         Jb = J - np.diag(self.J_w)

@@ -143,7 +143,8 @@ class ControllerNode(Node):
         if not self.sim:
             timer = self.create_timer(self.period, self.on_steady_timer, clock=self.steady)
             fire_on_time(timer, min(values['timer_lead_s'], 0.5 * self.period))
-        self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
+        self._watch_ticks = 0             # (the watch publishes /diagnostics every 10th: 1 Hz;
+        #                                    one timer less in every wait of the executor)
         self._last_state = None
         self.status_decimation = max(1, int(round(values['control_rate_hz'] / 10.0)))  # 10 Hz
         self.telemetry_decimation = values['telemetry_decimation']
@@ -365,7 +366,11 @@ class ControllerNode(Node):
 
     def on_watch(self):
         """10 Hz, steady clock: the one-writer rule, and with use_sim_time the inputs and
-        /clock on the steady clock (the simulated clock stops with the plant)."""
+        /clock on the steady clock (the simulated clock stops with the plant); /diagnostics
+        every 10th time (1 Hz)."""
+        self._watch_ticks += 1
+        if self._watch_ticks % int(WATCH_RATE_HZ) == 0:
+            self.publish_diagnostics()
         self.cmd_publishers = n = self._command_publishers()
         rt = self.runtime
         fault = ''
@@ -428,8 +433,10 @@ class ControllerNode(Node):
 
     # --- status -----------------------------------------------------------------------
     def _status(self, r=None):
-        """The controller's DiagnosticStatus: a fixed key set (counters by topic and cause),
-        a few hundred bytes whatever the inputs were."""
+        """The controller's DiagnosticStatus: a fixed key set (counters by topic and cause,
+        with ``r`` None: /diagnostics), a few hundred bytes whatever the inputs were. With a
+        step result ``r`` (controller/status, 10 Hz): the state and the step's figures only,
+        the counters being /diagnostics' (1 Hz): it is built inside the control period."""
         rt = self.runtime
         state = rt.state_name()
         level = {'armed': conv.OK, 'disarmed': conv.WARN, 'waiting_for_inputs': conv.WARN}.get(
@@ -442,6 +449,8 @@ class ControllerNode(Node):
         if r is not None:
             values.update(saturated=bool(r.saturated.any()), adapting=r.adapting,
                           error_angle_deg=f'{math.degrees(r.error_angle_rad):.4f}')
+            message = state if not rt.fault else f'{state}: {rt.fault}'
+            return conv.status('attitude_controller', level, message, values)
         values.update(rt.counters)
         est = getattr(rt.law, 'estimators', None)
         values['J_hat_updates_refused'] = est.updates_refused if est is not None else 0
