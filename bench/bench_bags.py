@@ -1,4 +1,4 @@
-"""Benchmarks of issue 6: the replay harness's speed and the player's timing.
+"""Benchmarks of the bags: the replay harness's speed and the player's timing.
 
     .venv/bin/python bench/bench_bags.py [--quick]
 
@@ -7,20 +7,19 @@
    does), and on the same run with only the controller's topics. Baseline in the same run: the
    same replay with every message decoded by rosbags' generic deserializer (what the harness
    would cost without ``cdr_fields``). Target: the harness at least 1.17x the baseline's speed
-   (the whole contract bag, best of 3 interleaved rounds). Issue 6 asked for 200x real time,
-   when this baseline ran at 159-184x on the machine of the day (midpoint 171x: 200 / 171 =
-   1.17). An absolute speed on this shared VM moves with the machine: on 2026-12-20 the
-   harness ran at 186x and the baseline at 137x, both 15-20 % below issue 6's figures; the
-   ratio, 1.36, did not fall.
+   (the whole contract bag, best of 3 interleaved rounds): an absolute target of 200x real time
+   restated as its margin over that baseline, because an absolute speed on a shared virtual
+   machine moves with the host from day to day while the ratio does not.
 2. Player at rate 1 (``testbed-play``), into a recorder in another process (``testbed-record``),
    on a live bag (the graph with the plant in real-time mode, 10 s). Timing error = publication
    time minus due time, from the player; and the recorder's reception times against the
    original bag's. Target: p99 within 1 ms of the baseline measured in the same round, a bare
-   Python loop sleeping to the same due times without publishing (the timer floor of this
+   Python loop sleeping to the same due times without publishing (the timer floor of the
    machine), in the median of 5 interleaved rounds (report.median_round: a burst of CPU steal
-   on this shared VM hits one round, not the median); for the player's own figure and for the
-   recorder's (the round trip's timing, once test/graph/test_bag_round_trip.py's timing
-   test). Every round's figures are in the details.
+   on a shared virtual machine hits one round, not the median); for the player's own figure
+   and for the recorder's (the round trip's timing, which
+   src/testbed_bringup/test/test_bag_round_trip.py leaves to this benchmark). Every round's
+   figures are in the details.
 
 The targets go to bench/report.py's table; the exit status is 1 when one fails.
 """
@@ -43,7 +42,7 @@ CONTROLLER_TOPICS = ['imu/data', 'wheels/state', 'wheels/voltage_cmd']
 
 
 def make_bag(path, duration_s, realtime=False, topics=None):
-    from testbed_bringup.graph_run import run_graph
+    from testbed_bringup.run_on_graph import run_graph
     from testbed_bringup.scenario_config import load_scenario
     sc = load_scenario(FIG6)
     sc.simulation.duration_s = duration_s
@@ -55,9 +54,9 @@ def make_bag(path, duration_s, realtime=False, topics=None):
 
 def decoded_replay(bag):
     """The harness's loop with rosbags decoding every message (the baseline)."""
-    from attitude_control.controller_inputs import ControllerInputs
-    from attitude_control.controller_params import build_runtime, parameter_values
-    from attitude_control.runtime import finite_or_zero
+    from attitude_control.input_handling import ControllerInputs
+    from attitude_control.controller_schema import build_runtime, parameter_values
+    from attitude_control.controller_runtime import finite_or_zero
     from testbed_bringup.bags.contract import WHEEL_NAMES
     from testbed_bringup.bags.replay import bag_parameters
     values = parameter_values(bag_parameters(bag))
@@ -133,7 +132,7 @@ def percentiles(x_ms):
 
 def bare_sleep_loop(due_s):
     """Lateness (s) of a bare loop sleeping to the due times, as the player does."""
-    from attitude_control.nodes.runner import tune_process_for_latency
+    from testbed_common.nodes.runner import tune_process_for_latency
     from testbed_bringup.nodes.bag_player import Player
     tune_process_for_latency()
     t0 = time.perf_counter() + 0.01
@@ -214,7 +213,8 @@ def median_of_rounds(name, title, figures, baselines, details):
 
 def play_lateness_ms(stderr):
     """(p50, p99) of the player's lateness, ms, from its last line ('... lateness p50 X ms, p99
-    Y ms, max Z ms'): the player prints no per-message figures."""
+    Y ms, max Z ms'): the player prints no per-message figures.
+    """
     line = stderr.strip().splitlines()[-1]
     return tuple(float(line.split(f'{p} ', 1)[1].split(' ms', 1)[0]) for p in ('p50', 'p99'))
 

@@ -6,9 +6,9 @@ Per message type of the hot path, in the same run, microseconds per message (med
 rounds):
 
 1. build the message object field by field (as a node does) + ``serialize_message``, against
-   ``attitude_control.cdr_encode``'s ``encode`` (one ``struct`` pack, the bytes that
+   ``testbed_common.cdr.encode``'s ``encode`` (one ``struct`` pack, the bytes that
    ``publisher.publish(bytes)`` sends);
-2. ``deserialize_message`` into a message object, against the ``attitude_control.cdr_fields``
+2. ``deserialize_message`` into a message object, against the ``testbed_common.cdr.fields``
    reader (the fields the nodes use, straight from the bytes a raw subscription gives).
 
 No DDS here: take and publish themselves cost on top of both sides (see the module docstrings).
@@ -23,7 +23,7 @@ import time
 
 from rclpy.serialization import deserialize_message, serialize_message
 
-from attitude_control import cdr_encode, cdr_fields
+from testbed_common.cdr import encode as cdr_encode, fields as cdr_fields
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Transform, Twist, Vector3Stamped
 from nav_msgs.msg import Odometry

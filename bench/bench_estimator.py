@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from attitude_control import quaternion as qa
+from testbed_common import quaternion as qa
 from attitude_control.estimation.baseline import MadgwickBaseline
 from attitude_control.estimation.mekf import MEKF
 from sim_plant.sensors import GY80Model, GY80Params

@@ -1,6 +1,6 @@
 """Benchmark of the controller under an input flood: imu/data at 10 kHz from another process.
 
-The target (the input-flood issue): under a 10 kHz flood of valid-looking imu/data from another
+The target: under a 10 kHz flood of valid-looking imu/data from another
 process, the controller keeps its 100 Hz command period within 10 % at p99, keeps controlling
 on the newest sample (or reports 'input flood' and sends 0 V, documented), and the flood adds
 no memory.
@@ -14,8 +14,8 @@ Processes, each from this interpreter (the venv), in a private ROS domain:
   frame imu_link, a body rate of 0.1 rad/s about z, specific force 9.81 m/s^2 up, stamps from
   one clock (CLOCK_REALTIME, strictly increasing) -- at 100 Hz in a baseline round and at
   10 kHz in a flood round, both on the QoS the controller subscribes with (topics.SENSOR_QOS).
-  The messages are serialized by attitude_control.cdr_encode (one struct pack each, ~1 us),
-  so one Python process reaches 10 kHz; it sleeps to each sample's deadline and publishes the
+  The messages are serialized by testbed_common.cdr.encode (one struct pack each), so one
+  Python process reaches 10 kHz; it sleeps to each sample's deadline and publishes the
   overdue ones at once when a wake-up was late. The rate achieved is measured; a flood round
   below 9 kHz does not count;
 * this process, the recorder: wheels/voltage_cmd arrival times (CLOCK_MONOTONIC), the
@@ -43,9 +43,9 @@ Each is judged on the median round pair (bench/report.py), the baseline round's 
 it; every round's figures go to the details.
 
 Beside each round a bare Python loop sleeping to 100 Hz deadlines (no ROS) gives the timer
-floor of that moment; on this shared 2-core VM its p99 was 1-35 % within one run (2026-12-20),
-so a round hit by a burst of CPU steal misses 10 % whatever the controller does: the median
-round pair is judged, and every round's floor and steal are printed and in the details.
+floor of that moment; on a shared virtual machine its p99 can move by tens of per cent within
+one run, so a round hit by a burst of CPU steal misses 10 % whatever the controller does: the
+median round pair is judged, and every round's floor and steal are printed and in the details.
 
     .venv/bin/python bench/bench_flood.py [--rounds 3] [--seconds 15] [--quick]
 """
@@ -66,7 +66,7 @@ REPO = os.path.normpath(os.path.join(HERE, '..'))
 os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 sys.path.insert(0, os.path.join(REPO, 'src', 'testbed_bringup'))
-from testbed_bringup.dds_discovery import use_quick_discovery  # noqa: E402
+from testbed_common.dds_discovery import use_quick_discovery  # noqa: E402
 use_quick_discovery()       # as the main job does (config/fastdds_discovery.xml)
 
 PERIOD_S = 0.01             # the controller's command period (config/controller.yaml), s
@@ -89,8 +89,8 @@ import numpy as np
 ctypes.CDLL(None).prctl(29, 1, 0, 0, 0)         # timer slack 1 ns: on-time wake-ups
 import rclpy
 from sensor_msgs.msg import Imu, JointState
-from attitude_control import cdr_encode
-from attitude_control.nodes import topics
+from testbed_common.cdr import encode as cdr_encode
+from testbed_common.nodes import topics
 imu_hz, warm_s, run_s, out, yaw_rate = (float(sys.argv[1]), float(sys.argv[2]),
                                         float(sys.argv[3]), sys.argv[4], float(sys.argv[5]))
 rclpy.init()
@@ -159,7 +159,8 @@ rclpy.try_shutdown()
 
 # The machine's own timer floor, measured beside each round: a bare Python loop (no ROS, the
 # same timer slack) sleeping to 100 Hz deadlines until SIGINT, then printing its wake-up times
-# (CLOCK_MONOTONIC ns). On this shared VM its p99 moves from day to day and with the load.
+# (CLOCK_MONOTONIC ns). On a shared virtual machine its p99 moves from day to day and with the
+# load.
 TIMER_FLOOR = r"""
 import ctypes, time
 ctypes.CDLL(None).prctl(29, 1, 0, 0, 0)
@@ -220,8 +221,9 @@ def stop(p, timeout=10.0):
 
 def expected_yaw_sign():
     """The sign s with yaw error = s * measured yaw for a hold at yaw 0, from the controller's
-    own error kinematics (pure; the graph check in :func:`pick_sign` has the last word)."""
-    from attitude_control import quaternion as Q
+    own error kinematics (pure; the graph check in :func:`pick_sign` has the last word).
+    """
+    from testbed_common import quaternion as Q
     from attitude_control.error_kinematics import euler_errors_321
     e = euler_errors_321(Q.from_euler_321(0.3, 0.0, 0.0), Q.from_euler_321(0.0, 0.0, 0.0))
     return 1.0 if e[2] > 0 else -1.0
@@ -235,9 +237,9 @@ class Recorder:
         from diagnostic_msgs.msg import DiagnosticStatus
         from geometry_msgs.msg import Vector3Stamped
         from std_msgs.msg import Float64MultiArray
-        from attitude_control.nodes import topics
-        from attitude_control.nodes.runner import (freeze_startup_objects, make_executor,
-                                                   tune_process_for_latency)
+        from testbed_common.nodes import topics
+        from testbed_common.nodes.runner import (freeze_startup_objects, make_executor,
+                                                 tune_process_for_latency)
         tune_process_for_latency()
         rclpy.init()
         self.topics = topics
@@ -369,7 +371,8 @@ def decode_commands(raws):
 
 def lags(r, errors, sign):
     """Lag (samples) of the sample each step of the round used behind the newest published
-    before the step, and how many steps matched no sample of the round."""
+    before the step, and how many steps matched no sample of the round.
+    """
     stamps, done = r['stamps'], r['done']
     out, unmatched = [], 0
     for t_step, yaw_err in errors:
@@ -521,7 +524,8 @@ def targets(got, pairs, seconds):
     def pick(key, smaller_is_better=True):
         """(figure, baseline, pair number) of the median pair. Every rule here is on the
         figure alone, so the median is that of the figures (as bench_graph.py's lockstep
-        target); the baseline is the same pair's."""
+        target); the baseline is the same pair's.
+        """
         if not ok:
             return float('nan'), float('nan'), None
         fig = [flood[k][key] for k in ok]

@@ -1,4 +1,4 @@
-"""Benchmarks of the ROS graph (issue 3): controller latency, controller rate, lockstep speed.
+"""Benchmarks of the ROS graph: controller latency, controller rate, lockstep speed.
 
 1. Latency: imu/data published -> the resulting wheels/voltage_cmd received, p50 / p99, through
    the controller node (simulated-time mode: it computes as soon as imu/data and wheels/state of
@@ -10,18 +10,18 @@
 2. Rate: the controller on its steady-clock timer at 400 Hz; command period jitter p50 / p99
    from the DDS source stamps (when the controller published) and from the arrival times at the
    bench, and the controller process's CPU use. Baseline in the same run: a bare Python loop
-   sleeping to 400 Hz deadlines, i.e. the timer jitter this machine gives any process. Runs:
+   sleeping to 400 Hz deadlines, i.e. the timer jitter the machine gives any process. Runs:
    plain timer (timer_lead_s 0), woken 0.3 ms early (fire_on_time), and that with the control
    thread under SCHED_FIFO 50 (config/controller.yaml's realtime_priority; normal scheduling
    where the OS refuses it). Target: jitter p99 at the publisher, with the config file's
    setting (lead 0.3 ms + SCHED_FIFO 50), at most 10 % of 2.5 ms over the bare loop's p99 in
-   the same round, in the median of 3 interleaved rounds. (Once < 10 % absolute, when this
-   VM's bare loop showed 6-15 %; on a day it shows 50-85 %, no process meets an absolute
-   bound.) The CPU steal of each round is printed beside it.
+   the same round, in the median of 3 interleaved rounds. (Once < 10 % absolute; on a day a
+   shared virtual machine's bare loop alone exceeds that, no process meets an absolute bound.)
+   The CPU steal of each round is printed beside it.
 3. Lockstep: the Fig. 6 scenario, 100 s at 100 Hz, plant and controller over DDS, each run in
    a fresh process as testbed-main runs it; beside it the same scenario in process. Target:
    10x real time (the whole run with node start-up), median of 3 runs.
-Sections 1-3 each run the nodes with the suite's LeanExecutor (attitude_control/nodes/
+Sections 1-3 each run the nodes with the suite's LeanExecutor (testbed_common/nodes/
 executor.py) and, as the baseline, with rclpy's SingleThreadedExecutor (ATTITUDE_EXECUTOR).
 All nodes run as separate processes in a private ROS domain.
 
@@ -43,7 +43,7 @@ REPO = os.path.normpath(os.path.join(HERE, '..'))
 os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 sys.path.insert(0, os.path.join(REPO, 'src', 'testbed_bringup'))
-from testbed_bringup.dds_discovery import use_quick_discovery  # noqa: E402
+from testbed_common.dds_discovery import use_quick_discovery  # noqa: E402
 use_quick_discovery()       # as the main job does (config/fastdds_discovery.xml)
 
 # The baseline of section 1: a node that takes the same inputs as the controller (its /clock
@@ -57,8 +57,8 @@ import rclpy
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
-from attitude_control.nodes import topics
-from attitude_control.nodes.runner import make_executor
+from testbed_common.nodes import topics
+from testbed_common.nodes.runner import make_executor
 rclpy.init()
 n = rclpy.create_node('echo', parameter_overrides=[Parameter('use_sim_time', value=True)])
 pub = n.create_publisher(Float64MultiArray, topics.VOLTAGE_CMD, topics.COMMAND_QOS)
@@ -107,9 +107,9 @@ class Bench:
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Imu, JointState
         from std_msgs.msg import Float64MultiArray
-        from attitude_control.nodes import topics
-        from attitude_control.nodes.runner import (freeze_startup_objects, make_executor,
-                                                   tune_process_for_latency)
+        from testbed_common.nodes import topics
+        from testbed_common.nodes.runner import (freeze_startup_objects, make_executor,
+                                                 tune_process_for_latency)
         tune_process_for_latency()      # the measuring side gets the same tuning as the nodes
         rclpy.init()
         self.topics = topics
@@ -147,8 +147,8 @@ class Bench:
         raise RuntimeError('the node under test did not appear on the graph')
 
     def inputs(self, t_s):
-        from attitude_control import quaternion as Q
-        from attitude_control.nodes.conversions import time_from_s
+        from testbed_common import quaternion as Q
+        from attitude_control.nodes.controller_messages import time_from_s
         stamp = time_from_s(t_s)
         imu = self.Imu()
         imu.header.stamp = stamp
@@ -214,7 +214,8 @@ def wait_matched(b, proc):
 
 def rate(b, params, name, kind, extra=(), seconds=10.0):
     """The controller at 400 Hz on its steady clock; jitter of the command arrivals, CPU.
-    ``extra``: more parameters, 'name:=value'."""
+    ``extra``: more parameters, 'name:=value'.
+    """
     more = [x for p in extra for x in ('-p', p)]
     ctl = node_proc('attitude_control.nodes.controller_node', '--params-file', params,
                     '-p', 'control_rate_hz:=400.0', '-p', 'auto_arm:=true',
@@ -273,7 +274,7 @@ def timer_floor(seconds):
 
 def main():
     import argparse
-    ap = argparse.ArgumentParser(description='issue 3 benchmarks')
+    ap = argparse.ArgumentParser(description='benchmarks of the ROS graph')
     ap.add_argument('--sections', default='1,2,3', help='which sections to run (default all)')
     ap.add_argument('--leads', default='0,0.0003',
                     help='section 2: timer leads to compare, s (default 0,0.0003)')
@@ -357,7 +358,7 @@ def latency_target(res):
 
 
 def fifo_refused(priority):
-    """Why this machine refuses SCHED_FIFO at ``priority`` to a normal process ('' if not)."""
+    """Why the host refuses SCHED_FIFO at ``priority`` to a normal process ('' if not)."""
     probe = ('import os, sys\ntry:\n    os.sched_setscheduler(0, os.SCHED_FIFO, '
              'os.sched_param(int(sys.argv[1])))\nexcept Exception as e:\n    print(e)')
     return subprocess.run([sys.executable, '-c', probe, str(priority)], capture_output=True,
@@ -432,13 +433,14 @@ def p99_percent(jitter):
 def section_lockstep(rounds=3):
     """Each run in a fresh process (bench_hotpath_lockstep.run), as ``testbed-main`` runs it:
     in this process, after sections 1-2 (rclpy initialised, the bench node's participant, the
-    process tuning), the same run took 14.9 s, against 8.1-8.6 s in a fresh process in the same
-    ``make bench`` (2026-12-20). LeanExecutor and rclpy's executor
-    alternate; the median round is judged."""
+    process tuning), the same run is much slower than in a fresh process, which is not what
+    ``testbed-main`` does. LeanExecutor and rclpy's executor alternate; the median round is
+    judged.
+    """
     import bench_hotpath_lockstep as hl
     print(f'3. lockstep Fig. 6, 100 s at 100 Hz, {rounds} rounds, each run in its own process')
     sys.path.insert(0, os.path.join(REPO, 'src', 'testbed_bringup'))
-    from testbed_bringup.runner import run_scenario
+    from testbed_bringup.run_in_process import run_scenario
     from testbed_bringup.scenario_config import load_scenario
     fig6 = os.path.join(REPO, 'config', 'scenarios', 'fig6.yaml')
     t0 = time.perf_counter()

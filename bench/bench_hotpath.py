@@ -7,9 +7,9 @@ it, plant and controller coupled in a closed loop, each part timed per period:
   with the sensor model as ``bench_graph`` section 3 runs it (noise and encoder quantisation
   off) and as the main job runs it (GY-80 noise, bias, quantisation, encoder quantisation on);
 * the plant node's message building of one instant (wheels/state, imu/data, ground truth,
-  /clock; ``sim_plant.nodes.conversions``: message objects before, serialized CDR since);
+  /clock; ``sim_plant.nodes.plant_messages``: message objects before, serialized CDR since);
 * the controller: unpacking and checking imu/data and wheels/state (the node's
-  ``conversions`` on objects before, ``cdr_fields`` on the CDR since, and ``input_checks``),
+  ``conversions`` on objects before, ``cdr_fields`` on the CDR since, and ``plausibility``),
   then ``ControllerRuntime.on_attitude / on_wheels / step``.
 
 Old and new side by side in the same run: the worker runs once on the checked-out ``src/`` and
@@ -17,7 +17,7 @@ once on a copy of ``src/`` at ``BASE`` (``git archive``, put first on ``PYTHONPA
 wins over the editable installs), alternating. The commands of both are compared: the
 optimisation must not change the results beyond float rounding.
 
-No speed target is stated (README: 81 us per period, down from 188 us); bench/report.py's
+No speed target is stated; bench/report.py's
 table shows the sum of the medians per period, new against old, as figures without a target
 (info). Without git or without ``BASE`` in the clone the old tree's baseline is absent.
 
@@ -45,24 +45,50 @@ REPEATS = 3
 
 
 # ---------------------------------------------------------------------------- worker
+def first(*names):
+    """The first of the modules ``names`` that imports: the old tree's name first (it has
+    only that one), then today's.
+    """
+    import importlib
+    for name in names[:-1]:
+        try:
+            return importlib.import_module(name)
+        except ImportError:
+            pass
+    return importlib.import_module(names[-1])
+
+
+def _checks():
+    m = first('attitude_control.input_checks', 'attitude_control.plausibility')
+    return m.check_attitude, m.check_wheels
+
+
 def build(noise):
     """(SimRuntime, ControllerRuntime) of Fig. 6 as the graph builds them."""
-    try:                                         # the parameter schema
-        from attitude_control.controller_params import build_runtime, parameter_values
+    try:                                         # the parameter schemas
+        from attitude_control.controller_schema import build_runtime, parameter_values
+        from sim_plant import plant_schema
+        from testbed_bringup.node_parameters_from_scenario import controller_params, plant_params
         PARAMETERS = None
-    except ImportError:
+        plant_defaults, plant_load = plant_schema.SCHEMA.defaults, plant_schema.load
+    except ImportError:                          # before the schema modules were named so
+        from sim_plant import ros_params
+        from testbed_bringup.graph_params import controller_params, plant_params
+        plant_defaults, plant_load = ros_params.defaults, ros_params.load
         try:
-            from attitude_control.controller_params import PARAMETERS, build_runtime
-        except ImportError:                      # before the parameters left the node module
-            from attitude_control.nodes.controller_node import PARAMETERS, build_runtime
-    from sim_plant import ros_params
-    from sim_plant.sim_runtime import SimRuntime
-    from testbed_bringup.graph_params import controller_params, plant_params
+            from attitude_control.controller_params import build_runtime, parameter_values
+            PARAMETERS = None
+        except ImportError:
+            try:
+                from attitude_control.controller_params import PARAMETERS, build_runtime
+            except ImportError:                  # before the parameters left the node module
+                from attitude_control.nodes.controller_node import PARAMETERS, build_runtime
+    SimRuntime = first('sim_plant.sim_runtime', 'sim_plant.plant_runtime').SimRuntime
     from testbed_bringup.scenario_config import load_scenario
     sc = load_scenario(os.path.join(REPO, 'config', 'scenarios', 'fig6.yaml'))
-    pvalues = ros_params.defaults()
+    pvalues = plant_defaults()
     pvalues.update(plant_params(sc, noise=noise, seed=7))
-    rt = SimRuntime(ros_params.load(pvalues))
+    rt = SimRuntime(plant_load(pvalues))
     if PARAMETERS is None:
         cvalues = parameter_values(controller_params(sc))
     else:
@@ -74,10 +100,13 @@ def build(noise):
 
 def closed_loop(noise, n, timed=True):
     """Run n periods; per-period ns of each part and the commands sent."""
-    from attitude_control.input_checks import check_attitude, check_wheels
-    from attitude_control.nodes import conversions as cconv, topics
-    from attitude_control.runtime import finite_or_zero
-    from sim_plant.nodes import conversions as pconv
+    check_attitude, check_wheels = _checks()
+    cconv = first('attitude_control.nodes.conversions',
+                  'attitude_control.nodes.controller_messages')
+    topics = first('attitude_control.nodes.topics', 'testbed_common.nodes.topics')
+    finite_or_zero = first('attitude_control.runtime',
+                           'attitude_control.controller_runtime').finite_or_zero
+    pconv = first('sim_plant.nodes.conversions', 'sim_plant.nodes.plant_messages')
     rt, ctl = build(noise)
     sens = rt.sensors
     clock = time.perf_counter_ns
@@ -90,7 +119,7 @@ def closed_loop(noise, n, timed=True):
     if hasattr(cconv, 'imu_fields'):             # the inputs as message objects
         imu_fields, wheel_fields = cconv.imu_fields, cconv.wheel_fields
     else:                                        # serialized, read by cdr_fields
-        from attitude_control import cdr_fields
+        cdr_fields = first('attitude_control.cdr_fields', 'testbed_common.cdr.fields')
         imu_fields, wheel_fields = cdr_fields.imu_fields, cdr_fields.joint_state_fields
     if hasattr(pconv, 'Outgoing'):               # serialized messages (cdr_encode)
         msgs = pconv.Outgoing(sens.orientation_var, sens.imu_data_gyro_var, sens.gyro_var,
@@ -186,7 +215,7 @@ def profile(which, n):
             rt.command(cmds[k], 10.0 + 0.01 * k)
         pr.disable()
     else:
-        from attitude_control.input_checks import check_attitude, check_wheels
+        check_attitude, check_wheels = _checks()
         rt.lockstep_poll(0.0, True)
         snap = rt.lockstep_poll(10.0, True)
         x, y, z, w = snap.q[1], snap.q[2], snap.q[3], snap.q[0]
@@ -207,7 +236,8 @@ def profile(which, n):
 # ---------------------------------------------------------------------------- driver
 def base_tree(tmp):
     """(a copy of src/ at BASE, extracted with git archive (no worktree, no checkout), '') or
-    (None, why not)."""
+    (None, why not).
+    """
     tar_path = os.path.join(tmp, 'base.tar')
     try:
         with open(tar_path, 'wb') as f:

@@ -29,7 +29,10 @@ import report  # noqa: E402
 RUN = r"""
 import json, os, sys, tempfile, time
 os.environ['ATTITUDE_EXECUTOR'] = sys.argv[2]
-from testbed_bringup.graph_run import run_graph
+try:                                   # a tree from before the module names of today
+    from testbed_bringup.graph_run import run_graph
+except ImportError:
+    from testbed_bringup.run_on_graph import run_graph
 from testbed_bringup.scenario_config import load_scenario
 import sim_plant
 with tempfile.TemporaryDirectory() as tmp:
@@ -46,7 +49,8 @@ print(json.dumps({'src': sim_plant.__path__[0], 'wall': wall, 'loop': g['loop_wa
 def run(src, numba_cache=None, executor='lean'):
     """One lockstep Fig. 6 run over DDS on the packages under ``src`` (first on PYTHONPATH,
     which the node processes inherit), in a process of its own: wall (with node start-up) and
-    loop seconds, periods lost, steps, RMS errors."""
+    loop seconds, periods lost, steps, RMS errors.
+    """
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join(os.path.join(src, p) for p in hp.PACKAGES)
     env.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))

@@ -1,9 +1,10 @@
-"""Per-step cost of SlidingModeController.compute: the interpreted Python path
-(``_compute_python``, the code before the kernel) vs the compiled kernel (``compute``), side by
-side in the same run, for every law variant, on states near the sliding surface (the
-estimators' gate opens) and far from it. Also checks that both give the same numbers (exit
-status 1 when not). No speed target is stated: bench/report.py's table shows the Fig. 6 law
-(adaptive, near the surface) against the Python path as a figure without a target (info).
+"""Per-step cost of SlidingModeController.compute: the interpreted path
+(``compute_interpreted``, the law's functions run by the interpreter) vs the compiled period
+(``compute``), side by side in the same run, for every law variant, on states near the sliding
+surface (the estimators' gate opens) and far from it. Also checks that both give the same
+numbers (exit status 1 when not). No speed target is stated: bench/report.py's table shows the
+Fig. 6 law (adaptive, near the surface) against the interpreted path as a figure without a
+target (info).
 
     .venv/bin/python bench/bench_law_kernel.py [--steps N] [--repeats R]
 """
@@ -15,9 +16,9 @@ import time
 
 import numpy as np
 
-from attitude_control import quaternion as Q
+from testbed_common import quaternion as Q
 from attitude_control import trajectories as T
-from attitude_control.laws import kernel, Measurement
+from attitude_control.laws import Measurement, sliding_law
 from attitude_control.laws.actuator import ActuatorModel
 from attitude_control.laws.adaptation import AdaptationParams
 from attitude_control.laws.sliding_mode import SlidingGains, SlidingModeController
@@ -84,13 +85,9 @@ def main():
         args.steps, args.repeats = min(args.steps, 1000), min(args.repeats, 3)
     rep = report.Report(__file__, quick=args.quick)
     t0 = time.perf_counter()
-    modes = kernel.blas_modes()
+    sliding_law.warm_up()
     make_law('adaptive_sliding').compute(0.0, *inputs(1, True)[0])
-    print(f'kernel ready (load or compile + BLAS probe) in {time.perf_counter() - t0:.2f} s; '
-          f'BLAS modes {modes}')
-    if modes is None:
-        print("the kernel cannot reproduce this machine's BLAS products: Python path only")
-        return 1
+    print(f'compiled period ready (load or compile) in {time.perf_counter() - t0:.2f} s')
     print(f'{"variant":24s} {"states":6s} {"python us":>10s} {"kernel us":>10s} {"speed-up":>9s}'
           f' {"adapting":>8s}')
     worst = 0.0
@@ -103,7 +100,7 @@ def main():
             adapting = 0
             for meas, ref in data[:500]:
                 a = new.compute(0.0, meas, ref)
-                b = old._compute_python(0.0, meas, ref)
+                b = old.compute_interpreted(0.0, meas, ref)
                 adapting += a.telemetry.adapting
                 for x, y in ((a.e_a, b.e_a), (a.telemetry.s, b.telemetry.s),
                              (a.telemetry.T_body, b.telemetry.T_body)):
@@ -113,7 +110,7 @@ def main():
             for _ in range(args.repeats):               # alternating, the same states
                 old.reset()
                 new.reset()
-                t_old.append(time_per_step(old._compute_python, data))
+                t_old.append(time_per_step(old.compute_interpreted, data))
                 t_new.append(time_per_step(new.compute, data))
             o, n = statistics.median(t_old), statistics.median(t_new)
             figures[f'{name}, {"near" if near else "far"}'] = {'python_us': o, 'kernel_us': n}
@@ -124,7 +121,7 @@ def main():
     rep.add(report.Target(
         'law_kernel.adaptive', 'SlidingModeController.compute, adaptive (the Fig. 6 law), states '
         f'near the surface, median of {args.repeats}', fig6['kernel_us'], 'us',
-        baseline=fig6['python_us'], baseline_what='_compute_python',
+        baseline=fig6['python_us'], baseline_what='compute_interpreted',
         source='bench_law_kernel.py (figures only)',
         note='' if worst == 0.0 else f'kernel vs Python differ by {worst:.3g} (relative)',
         details={'variants': figures, 'max_relative_difference': worst}))

@@ -59,7 +59,8 @@ def over_pty(paced, seconds=3.0, warmup_s=1.0):
         # rate_hz is only used for validation here: the loop below steps as fast as it can.
         cfg = SabertoothConfig(port=link, baud=BAUD, command_timeout_s=10.0,
                                serial_timeout_s=1.0, rate_hz=300.0)
-        port = SerialPort(link, BAUD, write_timeout_s=2.0)
+        port = SerialPort(link, BAUD, cfg.reconnect_initial_s, cfg.reconnect_max_s,
+                          write_timeout_s=2.0)
         core = SabertoothDriverCore(cfg, port=port)
         t0 = time.monotonic()
         marks = {}

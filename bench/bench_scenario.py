@@ -2,15 +2,19 @@
 
 Prints, for the project's plant (compiled RK4 kernel) and, side by side in the same run, the
 baseline of the same loop integrating the readable numpy reference model with the generic
-Python RK4 (over a shorter run, since it is ~20x slower), the steps per second, the wall and
+Python RK4 (over a shorter run, since it is much slower), the steps per second, the wall and
 CPU time of a 100 s run and the real-time factor; then the peak Python heap of a 100 s and a
-400 s run (tracemalloc) to show that memory stays flat with run length.
-Target (issue 2): 100 s of simulated time in <= 1 s of wall time (>= 100x real time), the
+400 s run (tracemalloc) to show that memory stays flat with run length; then the tracking
+accuracy of every paper scenario of config/scenarios (in process, perfect measurements or the
+sensor models each file asks for): the RMS attitude error after the transient per axis, one
+figure per scenario without a stated target (``accuracy.<scenario>``, the largest axis).
+Target: 100 s of simulated time in <= 1 s of wall time (>= 100x real time), the
 median of the interleaved runs; it goes to bench/report.py's table (exit status 1 when missed).
 
     .venv/bin/python bench/bench_scenario.py [--quick]
 """
 import argparse
+import glob
 import os
 import statistics
 import sys
@@ -22,10 +26,12 @@ sys.path.insert(0, os.path.join(HERE, '..', 'src', 'testbed_bringup'))
 
 import report  # noqa: E402
 
-from testbed_bringup.runner import run_scenario  # noqa: E402
+from testbed_bringup.run_in_process import run_scenario  # noqa: E402
 from testbed_bringup.scenario_config import load_scenario  # noqa: E402
 
-FIG6 = os.path.join(HERE, '..', 'config', 'scenarios', 'fig6.yaml')
+SCENARIOS = os.path.join(HERE, '..', 'config', 'scenarios')
+FIG6 = os.path.join(SCENARIOS, 'fig6.yaml')
+AXES = ('roll', 'pitch', 'yaw')
 
 
 class _GenericDisturbance:
@@ -42,6 +48,22 @@ def timed(scenario):
     w0, c0 = time.perf_counter(), time.process_time()
     res = run_scenario(scenario, record=True)
     return res, time.perf_counter() - w0, time.process_time() - c0
+
+
+def accuracy(rep):
+    """One ``accuracy.<scenario>`` figure per paper scenario: RMS error after the transient."""
+    print('tracking accuracy, RMS attitude error after the transient (deg), in process:')
+    for path in sorted(glob.glob(os.path.join(SCENARIOS, '*.yaml'))):
+        name = os.path.splitext(os.path.basename(path))[0]
+        m = run_scenario(load_scenario(path), record=False).metrics
+        rms = [m['axes'][a]['rms_after_transient_deg'] for a in AXES]
+        print(f'  {name:28s} ' + ' / '.join(f'{x:.4f}' for x in rms))
+        rep.add(report.Target(
+            f'accuracy.{name}', f'{name}: RMS attitude error after {m["transient_s"]:g} s, '
+            'largest of roll / pitch / yaw (' + ' / '.join(f'{x:.3g}' for x in rms) + ' deg)',
+            max(rms), 'deg', baseline_what='a tracking figure, no speed baseline',
+            source=f'config/scenarios/{name}.yaml',
+            details={f'rms_after_transient_deg_{a}': x for a, x in zip(AXES, rms)}))
 
 
 def main():
@@ -83,6 +105,7 @@ def main():
         baseline=speed['baseline'], baseline_what='numpy model + Python RK4',
         source='bench_scenario.py',
         details={'baseline_over_kernel_wall_per_step': ratio}))
+    accuracy(rep)
     if args.quick:
         return rep.finish()
     print()

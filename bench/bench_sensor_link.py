@@ -7,11 +7,12 @@
 2. Latency from the last byte of an encoder frame written on the pty to the ``wheels/state``
    message arriving at a subscriber, p50/p99 (target: at most 1 ms at p99 over the ROS-only
    baseline of the same round, in the median of 3 interleaved rounds; once p99 <= 1 ms
-   absolute, which the raw pty read alone misses on a day this VM's pty tail is 2 ms), beside
+   absolute, which the raw pty read alone misses on a day a shared virtual machine's pty tail
+   exceeds 1 ms), beside
    the raw pty read latency (a thread blocked in select on the slave side, no ROS) and the
    ROS-only latency (a Python JointState publisher process to the same kind of subscriber, no
-   serial): on a shared 2-core VM the DDS tail dominates the p99. The write time is taken just
-   before the (non-blocking, ~10 us) write syscall of the whole frame, so a reader that
+   serial): on a shared virtual machine the DDS tail dominates the p99. The write time is taken
+   just before the (non-blocking) write syscall of the whole frame, so a reader that
    wins the race is still measured; both ends read CLOCK_MONOTONIC in the bench process.
 
 The two targets go to bench/report.py's table, judged against the COBS-only baseline and the

@@ -35,23 +35,32 @@ PASS, FAIL, INFO, ERROR = 'pass', 'FAIL', 'info', 'ERROR'
 # explains, and a test checks that its table lists these rules). basis: 'figure' (figure OP
 # limit), 'excess' (figure - baseline OP limit) or 'ratio' (figure / baseline OP limit).
 RULES = {
-    'graph.latency': ('excess', '<= 0.3', 'issue 3'),
-    'graph.jitter_400hz': ('excess', '<= 10', 'issue 3 (< 10 %), restated in issue 11'),
-    'graph.lockstep_fig6': ('figure', '>= 10', 'issue 3'),
-    'bags.replay': ('ratio', '>= 1.17', 'issue 6 (200x real time), restated in issue 11'),
-    'bags.player_lateness': ('excess', '<= 1', 'issue 6 (p99 <= 1 ms)'),
-    'bags.player_timing': ('excess', '<= 1', 'issue 6 (p99 <= 1 ms)'),
-    'scenario.fig6_in_process': ('figure', '>= 100', 'issue 2'),
-    'sensor_link.parsing': ('figure', '>= 50000', 'issue 4'),
-    'sensor_link.latency': ('excess', '<= 1', 'issue 4 (p99 <= 1 ms), restated in issue 11'),
-    'estimator.mekf_update': ('figure', '<= 100', 'issue 5'),
-    'flood.command_period': ('excess', '<= 10', 'issue 12 (within 10 % at p99), restated as '
-                             'the excess over the 100 Hz baseline of the same round pair: the '
-                             'baseline alone measured 7-28 % here'),
-    'flood.memory_growth': ('figure', '<= 5', 'issue 12 (the flood adds no memory)'),
-    'flood.newest_sample': ('figure', '<= 10', 'issue 12 (controls on the newest sample)'),
-    'flood.armed': ('figure', '>= 100', "issue 12 (keeps controlling, or 'input flood' and "
-                    '0 V)'),
+    'graph.latency': ('excess', '<= 0.3', 'the controller adds at most 0.3 ms at p99 to the '
+                      'imu/data -> command path'),
+    'graph.jitter_400hz': ('excess', '<= 10', 'a 400 Hz timer within 10 % of the period at p99 '
+                           '(judged over the bare loop, the floor no code can beat)'),
+    'graph.lockstep_fig6': ('figure', '>= 10', 'the lockstep Fig. 6 run over DDS at least 10x '
+                            'faster than real time'),
+    'bags.replay': ('ratio', '>= 1.17', 'the replay harness at least 1.17x the generic '
+                    'decoding (200x real time, restated over its baseline)'),
+    'bags.player_lateness': ('excess', '<= 1', 'the player within 1 ms of each due time at p99'),
+    'bags.player_timing': ('excess', '<= 1', 'the recorded timing kept within 1 ms at p99 at '
+                           'another process'),
+    'scenario.fig6_in_process': ('figure', '>= 100', '100 s of Fig. 6 in at most 1 s of wall '
+                                 'time'),
+    'sensor_link.parsing': ('figure', '>= 50000', 'the frame parser keeps up with 50000 '
+                            'frames/s'),
+    'sensor_link.latency': ('excess', '<= 1', 'serial byte to wheels/state within 1 ms at p99 '
+                            '(restated over a ROS-only hop)'),
+    'estimator.mekf_update': ('figure', '<= 100', 'one MEKF update within 100 us'),
+    'flood.command_period': ('excess', '<= 10', 'under a 10 kHz input flood the command period '
+                             'stays within 10 % at p99 (judged over the 100 Hz baseline of the '
+                             'same round pair)'),
+    'flood.memory_growth': ('figure', '<= 5', 'the flood adds no memory'),
+    'flood.newest_sample': ('figure', '<= 10', 'under the flood the controller acts on the '
+                            'newest sample'),
+    'flood.armed': ('figure', '>= 100', 'under the flood the controller keeps controlling, '
+                    "or says 'input flood' and sends 0 V"),
 }
 BASES = ('figure', 'excess', 'ratio')
 
@@ -145,7 +154,8 @@ class Target:
 def median_round(figures, baselines, per_baseline=False, smaller_is_better=True):
     """The index of the median round: the one whose figure - baseline (figure / baseline with
     ``per_baseline``) is the median of the rounds'. Of an even number of rounds, the worse of
-    the two middle ones (the larger value when ``smaller_is_better``, else the smaller)."""
+    the two middle ones (the larger value when ``smaller_is_better``, else the smaller).
+    """
     if not figures or len(figures) != len(baselines):
         raise ValueError('median_round: one baseline per round, at least one round')
     rel = [(f / b if per_baseline else f - b) for f, b in zip(figures, baselines)]
@@ -155,7 +165,8 @@ def median_round(figures, baselines, per_baseline=False, smaller_is_better=True)
 
 def cpu_times():
     """The machine's CPU time counters (``/proc/stat``, all CPUs, clock ticks), or None where
-    there is no such file."""
+    there is no such file.
+    """
     try:
         with open('/proc/stat') as f:
             return [int(x) for x in f.readline().split()[1:]]
@@ -166,7 +177,8 @@ def cpu_times():
 def steal_percent(since):
     """The share of the CPU time since ``since`` (a :func:`cpu_times`) that the hypervisor
     gave to other guests (the 8th counter, steal), %; nan where unknown. On a shared virtual
-    machine a burst of steal explains a burst of timer jitter."""
+    machine a burst of steal explains a burst of timer jitter.
+    """
     now = cpu_times()
     if not since or not now or len(now) < 8:
         return float('nan')
@@ -231,6 +243,29 @@ def table(rows):
     return '\n'.join(x.rstrip() for x in out)
 
 
+def markdown_table(rows):
+    """The same table as :func:`table`, in Markdown (README's "Measured figures")."""
+    head = ('target', 'what', 'figure', 'baseline, same run (what)', 'ratio', 'required',
+            'result')
+
+    def cell(text):
+        return str(text).replace('|', '\\|').replace('\n', ' ')
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for d in rows:
+        if d['status'] == ERROR:
+            base = '-'
+        elif finite(d.get('baseline')):
+            base = f'{with_unit(d["baseline"], d["unit"])} ({d["baseline_what"]})'
+        else:
+            base = f'absent: {d["baseline_what"]}' if d.get('baseline_what') else 'absent'
+        ratio = f'{d["ratio"]:.2f}' if finite(d.get('ratio')) else '-'
+        status = d['status'] if d['status'] != ERROR else f'ERROR: {d.get("note", "")}'
+        lines.append('| ' + ' | '.join(cell(x) for x in (
+            f'`{d["name"]}`', d.get('title', ''), with_unit(d.get('figure'), d.get('unit', '')),
+            base, ratio, d.get('required', '') or '-', status)) + ' |')
+    return '\n'.join(lines)
+
+
 class Report:
     """The targets of one benchmark script."""
 
@@ -253,7 +288,8 @@ class Report:
     def attempt(self, names, measure):
         """Run ``measure()`` (a Target or a list of them) and add what it gives; when it raises,
         print the traceback and add an ERROR row for each of ``names`` (a name or a tuple), so
-        that the script goes on with its other sections."""
+        that the script goes on with its other sections.
+        """
         try:
             got = measure()
         except Exception as exc:                     # a crash of one section, reported

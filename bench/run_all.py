@@ -10,6 +10,11 @@ is, ratio figure / baseline, the rule, pass / FAIL / info / ERROR) and ``OUT/res
 date, git commit, load). The exit status is 1 when a target fails or a script fails (ERROR),
 and every such target is named with its figure and baseline.
 
+``--readme README.md`` also writes the table, in Markdown with the run's facts (date, commit,
+cores, load), between the lines ``<!-- bench:results begin -->`` and
+``<!-- bench:results end -->`` of that file (``make bench`` does): every measured figure the
+README shows comes from one run of this command. A quick run never writes the README.
+
 ``--quick`` passes ``--quick`` to the scripts (shorter runs: the figures are then only a check
 of the mechanics, and the JSON says so). ``--args graph='--sections 1'`` passes more options
 to one script.
@@ -174,6 +179,39 @@ def cpu_model():
     return platform.processor() or None
 
 
+BEGIN = '<!-- bench:results begin -->'
+END = '<!-- bench:results end -->'
+
+
+def readme_block(rows, facts):
+    """The Markdown written between the README's markers: the run's facts and the table."""
+    dirty = ' (modified tree)' if facts.get('git_dirty') else ''
+    judged = [r for r in rows if r['status'] in (report.PASS, report.FAIL)]
+    return '\n'.join([
+        f'`make bench` of {facts["date_utc"]}, commit `{(facts.get("git_commit") or "?")[:10]}`'
+        f'{dirty}: {facts["cores"]} cores ({facts.get("cpu") or "cpu unknown"}), Python '
+        f'{facts["python"]}, rclpy {facts.get("rclpy") or "?"}, load average '
+        f'{facts["load_average_start"]:.1f} at the start and '
+        f'{facts["load_average_end"]:.1f} at the end; '
+        f'{sum(r["status"] == report.PASS for r in rows)} of {len(judged)} targets pass.',
+        '',
+        report.markdown_table(rows)])
+
+
+def write_readme(path, rows, facts):
+    """Replace the text between :data:`BEGIN` and :data:`END` of ``path``; SystemExit naming the
+    file when the markers are missing or doubled.
+    """
+    with open(path) as f:
+        text = f.read()
+    if text.count(BEGIN) != 1 or text.count(END) != 1 or text.index(BEGIN) > text.index(END):
+        raise SystemExit(f'{path}: needs one "{BEGIN}" line and one "{END}" line after it')
+    head, rest = text.split(BEGIN)
+    _, tail = rest.split(END)
+    with open(path, 'w') as f:
+        f.write(f'{head}{BEGIN}\n{readme_block(rows, facts)}\n{END}{tail}')
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--only', help='comma-separated scripts, e.g. graph,bags (bench_graph.py, '
@@ -183,6 +221,8 @@ def main():
                     help="more options for one script, e.g. graph='--sections 1'")
     ap.add_argument('--out', default=os.path.join('out', 'bench'),
                     help='directory of results.json (default out/bench)')
+    ap.add_argument('--readme', metavar='FILE',
+                    help='write the table between the bench:results markers of FILE')
     ap.add_argument('--timeout', type=float, default=1800.0,
                     help='seconds per script before it is stopped (default 1800)')
     args = ap.parse_args()
@@ -227,6 +267,9 @@ def main():
     print(f'{sum(r["status"] == report.PASS for r in rows)} of {len(judged)} targets pass; '
           f'{sum(r["status"] == report.INFO for r in rows)} figures without a stated target '
           f'(info); written {out_json}')
+    if args.readme and not args.quick:
+        write_readme(args.readme, rows, facts)
+        print(f'table written to {args.readme}')
     if failed:
         print(f'\n{len(failed)} failed:', file=sys.stderr)
         for r in failed:

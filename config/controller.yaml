@@ -3,7 +3,7 @@
 # (config/scenarios/fig6_gy80.yaml): K = 8, P = 0.2, boundary layer 0.05 rad/s (paper: 4, 0.5,
 # 0.02), Gamma1 = 5 instead of 20 and the decorrelated regressor, because the GY-80's rate
 # noise otherwise saturates the drivers
-# and biases J_hat (docs/model.md, 'Sensor noise').
+# and biases J_hat (docs/model.md, section Sensor noise).
 # ros2 run attitude_control controller --ros-args --params-file config/controller.yaml
 '/**/attitude_controller':
   ros__parameters:

@@ -4,7 +4,7 @@
 # open them (graph.py gives both sides the same port paths). docs/hardware-setup.md, section
 # "Hardware-in-the-loop without hardware".
 # The plant section repeats config/sim_plant.yaml's Fig. 6 conditions (flat sim_plant names,
-# validated by sim_plant.ros_params; test/hil/test_emulated_config.py keeps them equal).
+# validated by sim_plant.plant_schema; test/hil/test_emulated_config.py keeps them equal).
 '/**/emulated_hardware':
   ros__parameters:
     plant:
@@ -39,7 +39,7 @@
       imu_rate_hz: 200.0                       # = the firmware's IMU/encoder rate (hello)
     # the emulated hardware
     battery_v: 33.6                            # 8S LiPo full; the 2x32 takes at most 33.6 V
-    describe_timeout_s: 0.1                    # DEScribe Serial Timeout (hardware-setup s. 3)
+    describe_timeout_s: 0.1                    # DEScribe Serial Timeout (docs/hardware-setup.md, 3)
     sabertooth_replies: true                   # S2 wired: battery read-back for compensation
     pace_sabertooth_at_baud: true
     hold_until_command: true                   # clamped until the first non-zero voltage
@@ -65,5 +65,5 @@
 '/**/attitude_controller':
   ros__parameters:
     auto_arm: true           # the emulated demo / test arms itself once the inputs are valid
-    input_timeout_s: 0.3     # five processes and two ptys share the PC: scheduling stalls of
-    #                          100-300 ms happen and would latch a stale-input fault
+    input_timeout_s: 0.3     # five processes and two ptys share the PC: scheduling stalls
+    #                          longer than 0.1 s happen and would latch a stale-input fault

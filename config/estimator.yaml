@@ -2,7 +2,7 @@
 # Run: estimator --ros-args --params-file config/estimator.yaml
 #  (or python -m attitude_control.nodes.estimator_node --ros-args --params-file ...).
 # Filter and tuning: docs/estimation.md. All parameters are read-only (set at start-up).
-# Every name, unit, range and default: attitude_control/estimation/parameters.py (SCHEMA;
+# Every name, unit, range and default: attitude_control/estimation/estimator_schema.py (SCHEMA;
 # ros2 param describe). An unknown or misspelt key, a section that does not match the node or
 # a value out of its range refuses the start, naming this file, the key and the rule.
 # Floats are written as floats (1.0, not 1), as in every parameter file of the suite.

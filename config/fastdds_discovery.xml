@@ -5,11 +5,11 @@
 
   Why: with Fast DDS 2.14 (ros-rclpy 7.1.6) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, a
   node process that joins a running graph was often found only at the next periodic
-  announcement: measured here, the monitor saw a new controller node 3.0 s after it started in
-  5 of 6 runs, and 0.3 s after in 6 of 6 with this profile (docs/interfaces.md, "Discovery").
+  announcement; with this profile it is found within a fraction of a second
+  (docs/interfaces.md, "Discovery").
   On localhost the extra traffic is one ~300-byte message per participant every 0.25 s.
 
-  testbed_bringup.dds_discovery sets FASTRTPS_DEFAULT_PROFILES_FILE to this file for the
+  testbed_common.dds_discovery sets FASTRTPS_DEFAULT_PROFILES_FILE to this file for the
   processes it starts unless that variable (or FASTDDS_DEFAULT_PROFILES_FILE) is already set;
   rmw_fastrtps applies its own settings (discovery range, domain) on top of it.
 -->

@@ -3,7 +3,7 @@
 # (3-2-1), at rest, the paper's harmonic disturbance
 # [0.03 cos 0.03t, 0.03 sin 0.03t, -0.03 cos 0.03t] N m, 100 Hz control, 5 RK4 sub-steps.
 # Run: plant --ros-args --params-file config/sim_plant.yaml [-p time_mode:=realtime ...]
-# Every name, default, range and description: sim_plant/ros_params.py (ros2 param describe).
+# Every name, default, range and description: sim_plant/plant_schema.py (ros2 param describe).
 '/**/sim_plant':
   ros__parameters:
     plant:

@@ -3,9 +3,10 @@
 * pure cores import no rclpy and no ROS message package (only ``nodes`` modules may);
 * the plant never depends on a control law: importing every sim_plant core module loads no
   ``attitude_control.laws`` module;
-* no cycles between packages: testbed_common imports no other suite package;
-  attitude_control and testbed_drivers import only testbed_common, sim_plant only
-  testbed_common and attitude_control's quaternion and validation modules.
+* layers: testbed_common imports no other suite package; attitude_control, sim_plant and
+  testbed_drivers import only testbed_common (no module of theirs, nodes included, imports
+  another of the three); testbed_bringup composes them all. Checked on the source (every
+  import statement, also inside functions) and on what importing each module loads.
 """
 import ast
 import os
@@ -47,8 +48,8 @@ def imported(path, modname):
     return out
 
 
-#: ROS adapter modules outside a ``nodes`` folder (message construction shared by nodes).
-ADAPTERS = {'testbed_drivers.diagnostics'}
+#: ROS modules outside a ``nodes`` folder (the graph-test support of testbed_common.testing).
+ADAPTERS = {'testbed_common.testing.ros_helpers'}
 
 
 def is_node_module(modname):
@@ -73,7 +74,7 @@ def test_bag_tools_are_pure():
     # bag is read, replayed and evaluated without rclpy or a ROS message package
     bad = []
     for path, mod in modules('testbed_bringup'):
-        if not (mod.startswith('testbed_bringup.bags') or mod == 'testbed_bringup.tick_join'):
+        if not (mod.startswith('testbed_bringup.bags') or mod == 'testbed_bringup.period_join'):
             continue
         for name in imported(path, mod):
             if name.split('.')[0] in ROS:
@@ -87,32 +88,41 @@ def test_bag_tools_are_pure():
     assert out == '[]', out
 
 
-def test_package_dependencies_have_no_cycles():
-    allowed = {
-        'testbed_common': set(),
-        'attitude_control': {'testbed_common'},
-        'testbed_drivers': {'testbed_common'},
-        'sim_plant': {'testbed_common', 'attitude_control.quaternion',
-                      'attitude_control.validation'},
-    }
+#: The suite packages each package may import (besides itself).
+ALLOWED = {
+    'testbed_common': set(),
+    'attitude_control': {'testbed_common'},
+    'testbed_drivers': {'testbed_common'},
+    'sim_plant': {'testbed_common'},
+    'testbed_bringup': {'testbed_common', 'attitude_control', 'sim_plant', 'testbed_drivers'},
+}
+
+
+def test_package_layers():
     bad = []
-    for package, ok in allowed.items():
+    for package, ok in ALLOWED.items():
         for path, mod in modules(package):
             for name in imported(path, mod):
                 top = name.split('.')[0]
-                if top in PACKAGES and top != package and not (
-                        any(name == o or name.startswith(o + '.') for o in ok)
-                        or is_node_module(mod) and top == 'attitude_control'):
+                if top in PACKAGES and top != package and top not in ok:
                     bad.append(f'{mod} imports {name}')
     assert not bad, bad
 
 
-def test_plant_core_loads_no_control_law():
-    core = [mod for _, mod in modules('sim_plant') if not is_node_module(mod)]
+@pytest.mark.parametrize('package', ['sim_plant', 'testbed_drivers'])
+def test_importing_plant_or_drivers_loads_no_attitude_control(package):
+    # every module, nodes included: what Python really loads, not only what the source says
+    mods = [mod for _, mod in modules(package)]
     code = ('import importlib, sys\n'
-            f'for m in {core!r}:\n    importlib.import_module(m)\n'
+            f'for m in {mods!r}:\n    importlib.import_module(m)\n'
             'print(sorted(m for m in sys.modules if m.startswith("attitude_control")))')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True, env=dict(os.environ)).stdout
-    loaded = eval(out.strip().splitlines()[-1])
-    assert loaded and not any('.laws' in m or m.endswith('.params') for m in loaded), loaded
+    assert out.strip().splitlines()[-1] == '[]', out
+
+
+def test_the_layer_check_sees_a_violation(tmp_path):
+    # the checker itself: an import of attitude_control from a drivers module is reported
+    f = tmp_path / 'x.py'
+    f.write_text('def f():\n    from attitude_control.laws import base\n')
+    assert 'attitude_control.laws.base' in imported(f, 'testbed_drivers.x')

@@ -1,6 +1,7 @@
 """The benchmarks' bookkeeping (bench/report.py), without running a benchmark: the rules of the
 speed targets are written once (``report.RULES``) and docs/benchmarks.md lists exactly those;
-a rule is judged as it reads; the median round is the median."""
+a rule is judged as it reads; the median round is the median.
+"""
 import pathlib
 import sys
 
@@ -78,3 +79,46 @@ def test_median_round_is_neither_the_best_nor_the_worst():
     assert report.median_round([1.0, 2.0, 3.0, 4.0], [0.0] * 4, smaller_is_better=False) == 1
     with pytest.raises(ValueError):
         report.median_round([1.0], [])
+
+
+def _row(name, status, figure=1.5, baseline=1.0, note=''):
+    return {'name': name, 'title': 'a | b', 'figure': figure, 'unit': 'ms', 'baseline': baseline,
+            'baseline_what': 'echo', 'required': 'figure - baseline <= 1 ms', 'ratio': 1.5,
+            'status': status, 'note': note}
+
+
+FACTS = {'date_utc': '2026-01-01T00:00:00+00:00', 'git_commit': '0123456789abcdef',
+         'git_dirty': False, 'cores': 2, 'cpu': 'x', 'python': '3.11', 'rclpy': '7.1.6',
+         'load_average_start': 0.5, 'load_average_end': 1.25}
+
+
+def test_the_readme_table_is_written_between_its_markers(tmp_path):
+    import run_all
+    readme = tmp_path / 'README.md'
+    readme.write_text(f'# t\nbefore\n{run_all.BEGIN}\nold table 9.9 ms\n{run_all.END}\nafter\n')
+    rows = [_row('graph.latency', report.PASS),
+            _row('bags.replay', report.ERROR, None, None, 'not measured: boom')]
+    run_all.write_readme(str(readme), rows, FACTS)
+    text = readme.read_text()
+    head, rest = text.split(run_all.BEGIN)
+    block, tail = rest.split(run_all.END)
+    assert head == '# t\nbefore\n' and tail == '\nafter\n' and 'old table' not in text
+    lines = block.strip().splitlines()
+    assert 'commit `0123456789`' in lines[0] and '1 of 1 targets pass' in lines[0]
+    table = [ln for ln in lines if ln.startswith('| `')]
+    assert len(table) == 2
+    cells = [c.strip() for c in table[0].strip('|').split(' | ')]
+    assert cells == ['`graph.latency`', 'a \\| b', '1.50 ms', '1.00 ms (echo)', '1.50',
+                     'figure - baseline <= 1 ms', 'pass'], cells
+    assert 'ERROR: not measured: boom' in table[1]
+    # written twice: the same block again, not two blocks
+    run_all.write_readme(str(readme), rows, FACTS)
+    assert readme.read_text() == text
+
+
+def test_the_readme_writer_refuses_a_file_without_its_markers(tmp_path):
+    import run_all
+    readme = tmp_path / 'README.md'
+    readme.write_text(f'# t\n{run_all.END}\n{run_all.BEGIN}\n')
+    with pytest.raises(SystemExit, match='needs one'):
+        run_all.write_readme(str(readme), [], FACTS)

@@ -1,15 +1,22 @@
-"""The parameter tables of docs/interfaces.md, generated from the nodes' schemas.
+"""The generated tables of docs/interfaces.md: parameters from the nodes' schemas, topics and
+services from the topic contract.
 
     .venv/bin/python tools/interface_tables.py            # rewrite the tables in the doc
     .venv/bin/python tools/interface_tables.py --check    # exit 1 and print the diff if stale
 
-Each node's parameters are described once, in a :class:`testbed_common.parameters.Schema`
-(:data:`SCHEMAS`); its table (:meth:`~testbed_common.parameters.Schema.markdown_table`) goes
-between the marker lines ``<!-- parameters:<node name> begin -->`` and
-``<!-- parameters:<node name> end -->`` of the doc. Only the text between the markers is
-rewritten. A schema without its markers in the doc, or markers without a schema, is an error
-(exit 2), so a node that gains a schema must gain a section in the doc too. test/
-test_docs_tables.py checks that the doc equals what this tool writes.
+Each table goes between two marker lines of the doc, ``<!-- <key> begin -->`` and
+``<!-- <key> end -->``; only the text between them is rewritten. The keys:
+
+* ``parameters:<node name>``: the node's parameters, described once in a
+  :class:`testbed_common.parameters.Schema` (:data:`SCHEMAS`;
+  :meth:`~testbed_common.parameters.Schema.markdown_table`);
+* ``topics:<group>``: the topics of one group of :data:`testbed_common.contract.GROUPS`
+  (type, QoS, publishers, subscribers, content), from :data:`testbed_common.contract.TOPICS`;
+* ``services``: every service of :data:`testbed_common.contract.SERVICES`.
+
+A table without its markers in the doc, or markers without a table, is an error (exit 2), so a
+node that gains a schema, or a contract that gains a topic group, must gain a section in the
+doc too. test/test_docs_tables.py checks that the doc equals what this tool writes.
 """
 import argparse
 import difflib
@@ -21,19 +28,23 @@ import sys
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DOC = os.path.join(REPO, 'docs', 'interfaces.md')
 #: (module, attribute) of every node's schema, in the doc's order.
-SCHEMAS = (('attitude_control.controller_params', 'SCHEMA'),
-           ('attitude_control.estimation.parameters', 'SCHEMA'),
-           ('sim_plant.ros_params', 'SCHEMA'),
+SCHEMAS = (('attitude_control.controller_schema', 'SCHEMA'),
+           ('attitude_control.estimation.estimator_schema', 'SCHEMA'),
+           ('sim_plant.plant_schema', 'SCHEMA'),
            ('testbed_drivers.sabertooth.parameters', 'SCHEMA'),
            ('testbed_drivers.sensor_link.parameters', 'SCHEMA'),
-           ('testbed_bringup.nodes.emulated_hardware', 'OWN_SCHEMA'))
-BEGIN = '<!-- parameters:{} begin -->'
-END = '<!-- parameters:{} end -->'
-MARKER = re.compile(r'<!-- parameters:([A-Za-z0-9_]+) (begin|end) -->')
+           ('testbed_bringup.nodes.emulated_hardware_node', 'OWN_SCHEMA'))
+BEGIN = '<!-- {} begin -->'
+END = '<!-- {} end -->'
+MARKER = re.compile(r'<!-- ([a-z]+(?::[A-Za-z0-9_]+)?) (begin|end) -->')
+#: where a missing table belongs, by the kind of its key
+WHERE = {'parameters': 'a subsection for {} under "## Parameters"',
+         'topics': 'the table of topic group {} (testbed_common.contract.GROUPS)',
+         'services': 'the services table'}
 
 
 class TableError(ValueError):
-    """The doc and the schemas do not fit together (markers missing, doubled, unknown)."""
+    """The doc and the tables do not fit together (markers missing, doubled, unknown)."""
 
 
 def schemas():
@@ -46,20 +57,78 @@ def table(schema):
     return schema.markdown_table()
 
 
+def cell(text):
+    """``text`` made safe for a table cell (a '|' would end it)."""
+    return str(text).replace('|', r'\|')
+
+
+def _names(items):
+    return ', '.join(items) or '-'
+
+
+def qos_text(topic):
+    """The QoS cell of ``topic``: the profile its publishers offer, the ones its subscribers
+    read it with where they differ, and the lockstep profile where lockstep runs use it.
+    """
+    from testbed_common.contract import PROFILES
+
+    def named(name):
+        return f'{name.replace("_", " ")} ({PROFILES[name].describe()})'
+    text = named(topic.qos)
+    if topic.read_with() != (topic.qos,):
+        text = f'written {text}; read with {" and ".join(named(n) for n in topic.read_with())}'
+    if topic.lockstep:
+        text += f'; lockstep runs: {PROFILES["lockstep"].describe()}'
+    return text
+
+
+def topic_table(group):
+    """The doc table of the contract's topics of ``group``."""
+    from testbed_common import contract
+    rows = ['| topic | type | QoS | published by | subscribed by | content |',
+            '|---|---|---|---|---|---|']
+    for t in contract.TOPICS.values():
+        if t.group == group:
+            rows.append(f'| `{t.name}` | {t.type} | {cell(qos_text(t))} | '
+                        f'{cell(_names(t.publishers))} | {cell(_names(t.subscribers))} | '
+                        f'{cell(t.content)} |')
+    return '\n'.join(rows)
+
+
+def service_table():
+    """The doc table of the contract's services."""
+    from testbed_common import contract
+    rows = ['| service | type | served by | effect |', '|---|---|---|---|']
+    for s in contract.SERVICES.values():
+        rows.append(f'| `{s.name}` | {s.type} | {cell(_names(s.servers))} | {cell(s.effect)} |')
+    return '\n'.join(rows)
+
+
+def all_tables():
+    """marker key -> generated table, every table of the doc."""
+    from testbed_common import contract
+    out = {f'parameters:{s.node}': table(s) for s in schemas()}
+    out.update({f'topics:{g}': topic_table(g) for g in contract.GROUPS})
+    out['services'] = service_table()
+    return out
+
+
 def render(doc, tables):
-    """``doc`` with the block between each node's markers replaced by ``tables[node]``;
-    TableError if a node's markers are missing or doubled, or the doc has markers of a node
-    that has no schema."""
-    unknown = sorted({node for node, _kind in MARKER.findall(doc)} - set(tables))
+    """``doc`` with the block between each key's markers replaced by ``tables[key]``;
+    TableError if a key's markers are missing, doubled or out of order, or the doc has
+    markers of a key that has no table.
+    """
+    unknown = sorted({key for key, _kind in MARKER.findall(doc)} - set(tables))
     if unknown:
-        raise TableError(f'docs/interfaces.md: parameters:{unknown[0]}: markers of a node with '
-                         f'no schema (known: {", ".join(tables)})')
-    for node, text in tables.items():
-        begin, end = BEGIN.format(node), END.format(node)
+        raise TableError(f'docs/interfaces.md: {unknown[0]}: markers with no table '
+                         f'(known: {", ".join(tables)})')
+    for key, text in tables.items():
+        begin, end = BEGIN.format(key), END.format(key)
         if doc.count(begin) != 1 or doc.count(end) != 1:
+            kind, _, name = key.partition(':')
             raise TableError(f'docs/interfaces.md: needs exactly one "{begin}" and one "{end}" '
-                             f'line (found {doc.count(begin)} and {doc.count(end)}): add a '
-                             f'subsection for {node} under "## Parameters"')
+                             f'line (found {doc.count(begin)} and {doc.count(end)}): add '
+                             f'{WHERE[kind].format(name)}')
         i, j = doc.index(begin) + len(begin), doc.index(end)
         if j < i:
             raise TableError(f'docs/interfaces.md: "{end}" comes before "{begin}"')
@@ -72,7 +141,7 @@ def generated(doc=None):
     if doc is None:
         with open(DOC, encoding='utf-8') as f:
             doc = f.read()
-    return doc, render(doc, {s.node: table(s) for s in schemas()})
+    return doc, render(doc, all_tables())
 
 
 def main(argv=None):
@@ -86,18 +155,18 @@ def main(argv=None):
         print(f'interface_tables: {exc}', file=sys.stderr)
         return 2
     if old == new:
-        print('docs/interfaces.md: parameter tables up to date')
+        print('docs/interfaces.md: tables up to date')
         return 0
     if args.check:
         sys.stdout.writelines(difflib.unified_diff(
             old.splitlines(True), new.splitlines(True), 'docs/interfaces.md (as it is)',
             'docs/interfaces.md (generated)'))
-        print('docs/interfaces.md: parameter tables are stale: run '
+        print('docs/interfaces.md: tables are stale: run '
               '.venv/bin/python tools/interface_tables.py', file=sys.stderr)
         return 1
     with open(DOC, 'w', encoding='utf-8') as f:
         f.write(new)
-    print('docs/interfaces.md: parameter tables rewritten')
+    print('docs/interfaces.md: tables rewritten')
     return 0
 
 

@@ -1,12 +1,14 @@
-"""Write the replay fixture bags in test/data/ from the simulator (the graph, lockstep, noise
-off): one per control law, each under 1 MB.
+"""Write the replay fixture bags in src/testbed_bringup/test/data/ from the simulator (the
+graph, lockstep, noise off): one per control law, each under 1 MB.
 
-    .venv/bin/python tools/make_fixture_bags.py [--out test/data] [--duration 8]
+    .venv/bin/python tools/make_fixture_bags.py [--out src/testbed_bringup/test/data] \
+        [--duration 8]
 
 The bags hold the controller's inputs and outputs and what the evaluator needs; their
-metadata.yaml carries the controller's parameters (custom data), so test/bags/test_replay.py
-replays them with nothing else. Run it again only when the controller's behaviour is meant to
-change (then the replay tests fail until the fixtures are remade, which is their purpose).
+metadata.yaml carries the controller's parameters (custom data), so
+src/testbed_bringup/test/test_replay.py replays them with nothing else. Run it again only
+when the controller's behaviour is meant to change (then the replay tests fail until the
+fixtures are remade, which is their purpose).
 """
 import argparse
 import os
@@ -14,8 +16,8 @@ import shutil
 import sys
 
 from testbed_bringup.bags.reader import open_bag
-from testbed_bringup.graph import config_dir
-from testbed_bringup.graph_run import run_graph
+from testbed_common.config_files import config_dir
+from testbed_bringup.run_on_graph import run_graph
 from testbed_bringup.scenario_config import load_scenario
 
 FIXTURES = {'smc_fig1': 'fig1.yaml', 'adaptive_fig6': 'fig6.yaml'}
@@ -26,7 +28,7 @@ TOPICS = ['imu/data', 'wheels/state', 'wheels/voltage_cmd', 'attitude/reference'
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--out', default='test/data')
+    ap.add_argument('--out', default='src/testbed_bringup/test/data')
     ap.add_argument('--duration', type=float, default=8.0, help='simulated seconds')
     args = ap.parse_args(argv)
     for name, scenario in FIXTURES.items():

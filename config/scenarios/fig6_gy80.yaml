@@ -4,7 +4,7 @@ base: fig6.yaml
 controller:
   # The paper's K = 4, P = 0.5, phi = 0.02 put 29 N m s/rad on the sliding variable: the gyro's
   # 3.7e-3 rad/s noise becomes ~13 V of voltage noise, eating the headroom left above the
-  # wheels' back-EMF (27 V at 770 rad/s), and the drivers clip 10-20 % of the time.
+  # wheels' back-EMF (27 V at 770 rad/s), and the drivers clip often.
   K_N_m_s_per_rad: 8.0           # more linear stiffness ...
   P_N_m: 0.2                     # ... less switching gain (P < the 0.32 N m a wheel can give)
   phi_rad_s: 0.05                # gain on s: K + P/phi = 12 N m s/rad

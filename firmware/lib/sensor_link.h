@@ -54,7 +54,8 @@ extern "C" {
 #define SL_IMU_FLAG_MAG_I2C_ERROR 0x08u
 
 /* GY-80 addresses, IDs and the default register values the firmware writes
- * (NOTES.md section 2; must match config/sensor_link.yaml). */
+ * (the L3G4200D, ADXL345 and HMC5883L datasheets; docs/sensor-link-protocol.md; must match
+ * config/sensor_link.yaml). */
 #define SL_L3G_ADDR 0x69u
 #define SL_ADXL_ADDR 0x53u
 #define SL_HMC_ADDR 0x1Eu

@@ -1,8 +1,9 @@
 /*
  * Host test of firmware/lib/sensor_link.c against the same vectors as the Python codec
- * (test/drivers/test_sensor_link_codec.py). Build and run:
+ * (src/testbed_drivers/test/test_sensor_link_codec.py). Build and run from the repository
+ * root:
  *   gcc -std=c99 -Wall -Wextra -Werror -pedantic -Ifirmware/lib firmware/lib/sensor_link.c \
- *       firmware/test/test_vectors.c -o /tmp/test_vectors && /tmp/test_vectors
+ *       firmware/test/test_vectors.c -o test_vectors && ./test_vectors
  * Exit status 0 and "ALL PASSED" on success.
  *
  * SPDX-License-Identifier: Apache-2.0

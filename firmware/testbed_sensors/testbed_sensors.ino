@@ -12,7 +12,7 @@
  * or copy/symlink firmware/lib/sensor_link.{c,h} next to this sketch for the Arduino IDE.
  * Flash: arduino-cli upload -p /dev/ttyACM0 --fqbn arduino:avr:mega firmware/testbed_sensors
  *
- * Encoder counting (NOTES.md 4.1): interrupt decoding on an 8-bit AVR costs a few microseconds
+ * Encoder counting (docs/hardware-setup.md): interrupt decoding on an 8-bit AVR costs a few microseconds
  * per edge; reaction wheels produce CPR x 4 x rev/s edges (4096 counts/rev at 6000 rpm =
  * 410 k edges/s per wheel), far beyond what any ISR can follow. RECOMMENDED: hardware
  * quadrature counters - LS7366R SPI counters (SL_ENCODER_BACKEND_LS7366R below), or a board

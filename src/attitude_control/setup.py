@@ -1,43 +1,4 @@
-"""ament_python package attitude_control."""
-from glob import glob
-import os
+"""ament_python package attitude_control: the metadata is in setup.cfg."""
+from setuptools import setup
 
-from setuptools import find_packages, setup
-
-package_name = 'attitude_control'
-here = os.path.dirname(os.path.abspath(__file__))
-
-
-def rel(*parts):
-    """Return a glob of files relative to this setup.py (colcon runs it from elsewhere)."""
-    return sorted(os.path.relpath(f, here) for f in glob(os.path.join(here, *parts)))
-
-
-setup(
-    name=package_name,
-    version='0.1.0',
-    packages=find_packages(exclude=['test']),
-    data_files=[
-        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/launch', rel('launch', '*.launch.py')),
-        ('share/' + package_name + '/config', rel('config', '*.yaml')),
-    ],
-    install_requires=['setuptools'],
-    zip_safe=True,
-    maintainer='Testbed suite maintainers',
-    maintainer_email='testbed@example.org',
-    description=(
-        'Quaternion sliding-mode and adaptive-sliding attitude control with '
-        'reaction-wheel motor dynamics: pure core (quaternions, trajectories, laws, '
-        'estimation) and the controller node.'
-    ),
-    license='Apache-2.0',
-    tests_require=['pytest'],
-    entry_points={
-        'console_scripts': [
-            'controller = attitude_control.nodes.entry:controller',
-            'estimator = attitude_control.nodes.entry:estimator',
-        ],
-    },
-)
+setup()

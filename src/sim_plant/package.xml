@@ -7,7 +7,6 @@
   <maintainer email="testbed@example.org">Testbed suite maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>attitude_control</exec_depend>
   <exec_depend>testbed_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_srvs</exec_depend>
@@ -17,6 +16,8 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -26,9 +26,9 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from attitude_control import quaternion as Q
-from attitude_control.nodes import topics
-from ros_helpers import CONFIG, NodeProcess, Probe, wait_for, wait_until
+from testbed_common import quaternion as Q
+from testbed_common.nodes import topics
+from testbed_common.testing.ros_helpers import CONFIG, NodeProcess, Probe, wait_for, wait_until
 from sim_plant.nodes.plant_node import CLOCK_QOS
 
 CONTROLLER = 'attitude_control.nodes.controller_node'
@@ -147,7 +147,8 @@ class Feeder:
 
     def restart(self, hold=None, imu=True, wheels=True):
         """A restarted source: the stamps start from 0 again (held until answered with
-        ``hold``, the default with ``sim``)."""
+        ``hold``, the default with ``sim``).
+        """
         with self.lock:
             self.k = 0
             self.hold = self.sim if hold is None else hold
@@ -202,7 +203,8 @@ class Graph:
 
     def commands(self, since=None):
         """Whether each wheels/voltage_cmd had volts, in the order sent (received after
-        ``since``, probe monotonic time)."""
+        ``since``, probe monotonic time).
+        """
         return [any(m.data) for _, m in self._since(topics.VOLTAGE_CMD, since)]
 
     def command_data(self, since=None):
@@ -210,7 +212,8 @@ class Graph:
 
     def periods(self, after_ns=None, since=None):
         """(stamp ns, volts?) of each control period on controller/voltage, in the order sent,
-        stamped after ``after_ns`` and received after ``since``."""
+        stamped after ``after_ns`` and received after ``since``.
+        """
         out = []
         for _, m in self._since(topics.VOLTAGE_TELEMETRY, since):
             st = ns_of(m.header.stamp)
@@ -230,7 +233,8 @@ class Graph:
 
     def statuses(self, since=None):
         """Status(recv, stamp ns, level, message, keys, values) of the controller's
-        /diagnostics, in the order received (one writer: the order published)."""
+        /diagnostics, in the order received (one writer: the order published).
+        """
         out = []
         for r, m in self.diagnostics(since):
             for s in m.status:
@@ -246,7 +250,8 @@ class Graph:
 
     def wait_status(self, predicate, since, what):
         """The first status received after ``since`` that satisfies ``predicate`` (waited
-        for)."""
+        for).
+        """
         def find():
             return [s for s in self.statuses(since) if predicate(s)]
         return wait_until(find, WAIT_S, period=POLL_S, what=what)[0]
@@ -273,7 +278,8 @@ class Graph:
 
     def rearm_and_resume(self):
         """Arming succeeds and commands with volts follow (polled: good inputs may still be on
-        their way, and a stall of the feeder may fault the controller again). The response."""
+        their way, and a stall of the feeder may fault the controller again). The response.
+        """
         def resumed():
             t = time.monotonic()
             r = self.arm()
@@ -312,7 +318,8 @@ class Status:
 
 def ordered_zero_after_volts(flags):
     """True if ``flags`` (volts? in the order sent) is commands with volts (none or more),
-    then only 0 V (at least one)."""
+    then only 0 V (at least one).
+    """
     if not flags or flags[-1]:
         return False
     first_zero = flags.index(False)

@@ -24,13 +24,13 @@ import os
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 
-from attitude_control.controller_inputs import ControllerInputs
-from attitude_control.controller_params import bounds_of, build_runtime, parameter_values
-from attitude_control.nodes import topics
-from attitude_control.runtime import finite_or_zero
-from sim_plant import ros_params
-from sim_plant.sim_runtime import SimRuntime
-from testbed_bringup.graph_params import controller_params, plant_params
+from attitude_control.input_handling import ControllerInputs
+from attitude_control.controller_schema import bounds_of, build_runtime, parameter_values
+from testbed_common.nodes import topics
+from attitude_control.controller_runtime import finite_or_zero
+from sim_plant import plant_schema
+from sim_plant.plant_runtime import SimRuntime
+from testbed_bringup.node_parameters_from_scenario import controller_params, plant_params
 from testbed_bringup.scenario_config import load_scenario
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -39,9 +39,9 @@ N = 1100    # periods per run: 11 s of Fig. 6 (saturated at first; adapting from
 
 def build():
     sc = load_scenario(os.path.join(REPO, 'config', 'scenarios', 'fig6.yaml'))
-    pvalues = ros_params.defaults()
+    pvalues = plant_schema.SCHEMA.defaults()
     pvalues.update(plant_params(sc, noise=True, seed=3))
-    plant = SimRuntime(ros_params.load(pvalues))
+    plant = SimRuntime(plant_schema.load(pvalues))
     values = parameter_values(controller_params(sc))
     ctl, _ = build_runtime(values)
     inputs = ControllerInputs(ctl, ('imu_link', 'base_link'), values['quaternion_norm_tolerance'],

@@ -27,10 +27,10 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool, Float64MultiArray
 import yaml
 
-from attitude_control.nodes import topics
+from testbed_common.nodes import topics
 from faults.fault_graph import (ERROR, finite_commands, Graph, ordered_zero_after_volts,
                                 PERIOD, PERIOD_NS, POLL_S, SETTLE, time_of_ns, WAIT_S)
-from ros_helpers import CONFIG, wait_until
+from testbed_common.testing.ros_helpers import CONFIG, wait_until
 
 pytestmark = pytest.mark.ros
 
@@ -118,7 +118,8 @@ def assert_zero_from_the_fault(g, fault, since):
     ``since`` are (some with volts, then) only 0 V; every period it stamped after it
     published the fault is 0 V, and the first 0 V period is stamped before that status (the
     0 V went out before the fault was reported; that it goes out at once and not at the next
-    period shows at 1 Hz: test_zero_is_sent_when_the_fault_is_taken_not_at_the_next_period)."""
+    period shows at 1 Hz: test_zero_is_sent_when_the_fault_is_taken_not_at_the_next_period).
+    """
     after = g.wait_periods(fault.stamp_ns)
     assert not [st for st, nz in after if nz], 'a period with volts after the fault'
     flags = g.commands(since)
@@ -132,7 +133,8 @@ def assert_zero_from_the_fault(g, fault, since):
 def assert_resumed_without_fault(g, armed):
     """After a successful arm (its status ``armed``, from :func:`rearm`): SETTLE periods
     stamped after it, all with volts, and every status published from it on says armed (never
-    'armed' and then a fault)."""
+    'armed' and then a fault).
+    """
     periods = g.wait_periods(armed.stamp_ns, since=armed.asked)
     assert all(nz for _, nz in periods), periods
     after = g.next_status(time.monotonic())
@@ -142,7 +144,8 @@ def assert_resumed_without_fault(g, armed):
 
 def rearm(g):
     """Re-arm until commands with volts follow; the first 'armed' status of the arm that
-    succeeded (refused requests publish their state too)."""
+    succeeded (refused requests publish their state too).
+    """
     t = time.monotonic()
     g.rearm_and_resume()
     armed = g.wait_status(lambda s: s.state == 'armed', t, 'armed')
@@ -154,7 +157,8 @@ def rearm(g):
 def test_absurd_body_rate_gives_zero_until_rearmed_and_leaves_the_estimates(steady):
     """One imu/data with body rates of 1e9 rad/s: rejected as out of bounds (counted once), a
     fault; 0 V from the very next command until re-armed; the estimates published after it
-    are those of the last period before it."""
+    are those of the last period before it.
+    """
     g = steady
     before = g.next_status(time.monotonic())
     t0 = time.monotonic()
@@ -207,7 +211,8 @@ def test_absurd_body_rate_gives_zero_until_rearmed_and_leaves_the_estimates(stea
 def test_stamp_far_ahead_is_rejected_and_does_not_latch(steady):
     """One imu/data stamped 1e6 s (the stream is at a few seconds): rejected as a stamp jump,
     a fault, 0 V. The stamps that follow are accepted (the rejected one is not remembered):
-    re-arming succeeds and stays armed, without a new time base."""
+    re-arming succeeds and stays armed, without a new time base.
+    """
     g = steady
     before = g.next_status(time.monotonic())
     t0 = time.monotonic()
@@ -236,7 +241,8 @@ def test_restarted_source_starts_a_new_time_base_while_faulted(steady):
     """The source stops (a stale-input fault) and comes back with its stamps from 0: not armed,
     that is a new time base, counted once; the inputs held before it are forgotten, so an arm
     request before both inputs arrived again is refused; with both, arming succeeds and the
-    controller stays armed."""
+    controller stays armed.
+    """
     g = steady
     before = g.next_status(time.monotonic())
     t0 = time.monotonic()
@@ -264,7 +270,8 @@ def test_restarted_source_starts_a_new_time_base_while_faulted(steady):
 
 def _flood_messages(start_ns):
     """FLOOD rejected messages, four kinds, each with a stamp and values of its own (stamps
-    0.4 ms apart after ``start_ns``: within the 1 s jump limit of the last accepted one)."""
+    0.4 ms apart after ``start_ns``: within the 1 s jump limit of the last accepted one).
+    """
     out = []
     names = list(topics.WHEEL_NAMES)
     for i in range(FLOOD):
@@ -301,7 +308,8 @@ FLOOD_KEYS = ('rejected imu/data out_of_bounds', 'rejected imu/data frame',
 def test_flood_of_rejections_keeps_diagnostics_bounded(steady):
     """2000 rejected messages, each different: the controller's status keeps its key set,
     every /diagnostics array it publishes stays under 4 kB, and it publishes at 1 Hz and on
-    changes of state, not once per rejection."""
+    changes of state, not once per rejection.
+    """
     g = steady
     node = g.probe.node
     imu_pub = node.create_publisher(Imu, topics.IMU_DATA, topics.SENSOR_QOS)
@@ -345,7 +353,8 @@ def test_flood_of_rejections_keeps_diagnostics_bounded(steady):
 def test_second_command_publisher_faults_and_refuses_arming(steady):
     """Another writer on wheels/voltage_cmd (a second controller, a tool): the armed
     controller faults naming the two publishers, 0 V; arming is refused while it exists and
-    succeeds once it is gone."""
+    succeeds once it is gone.
+    """
     g = steady
     node = g.probe.node
     t0 = time.monotonic()
@@ -372,7 +381,8 @@ def test_second_command_publisher_faults_and_refuses_arming(steady):
 def test_estop_from_a_default_qos_publisher(steady):
     """A reliable volatile publisher (what ``ros2 topic pub`` uses) reaches the controller:
     true latches 0 V; false does not clear it; the reset is refused while true keeps
-    arriving (within 1 s of one) and succeeds after; then 0 V until armed."""
+    arriving (within 1 s of one) and succeeds after; then 0 V until armed.
+    """
     g = steady
     node = g.probe.node
     qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
@@ -432,7 +442,8 @@ def test_zero_is_sent_when_the_fault_is_taken_not_at_the_next_period(slow, fault
     """Control at 1 Hz: right after a period with volts, an absurd imu/data or an e-stop.
     The next period the controller stamps is 0 V and comes well within a period of the last
     one (an extra command when it took the fault, before the status saying so), not a whole
-    period later at the next regular one."""
+    period later at the next regular one.
+    """
     g = slow
     node = g.probe.node
     pub = node.create_publisher(Bool, topics.ESTOP, topics.ESTOP_QOS)
@@ -468,7 +479,8 @@ def test_zero_is_sent_when_the_fault_is_taken_not_at_the_next_period(slow, fault
 def test_reference_time_from_start_is_the_trajectory_time(sim):
     """The probe's clock starts at 0 and the controller's first step is at 0 (the probe holds
     its first instant until a command answers it): the reference of the step at t = k * 10 ms
-    has time_from_start = k * 10 ms."""
+    has time_from_start = k * 10 ms.
+    """
     g = sim
     refs = wait_until(lambda: len(r := g.probe.messages(topics.REFERENCE)) >= 200 and r,
                       WAIT_S, period=POLL_S, what='references')
@@ -485,7 +497,8 @@ def test_dead_plant_gives_zero_and_the_watchdog_fault(sim):
     """The plant dies (/clock, imu/data and wheels/state stop at once): the simulated clock
     stops with it, so the steady-clock watchdog faults: the first command after the last
     input's period is 0 V, sent at the frozen time, and the first status that is not 'armed'
-    is the watchdog's fault."""
+    is the watchdog's fault.
+    """
     g = sim
     t_ready = time.monotonic()
     last_ns = g.feeder.pause()
@@ -521,7 +534,8 @@ def test_dead_plant_gives_zero_and_the_watchdog_fault(sim):
 def test_restarted_plant_is_accepted_after_rearm(sim_as_left):
     """The dead plant comes back with its clock from 0: a new time base (the controller is
     faulted), counted once; arming is refused until both inputs arrived on it, then succeeds
-    and the controller stays armed."""
+    and the controller stays armed.
+    """
     g = sim_as_left
     if g.last_status().state == 'armed':            # (run alone: kill the plant first)
         g.feeder.pause()

@@ -14,6 +14,7 @@ exposure").
   graph, equal the policy's grants; only the controller may publish wheels/voltage_cmd and
   only the operator estop.
 """
+import ast
 import importlib.util
 import os
 import pathlib
@@ -29,6 +30,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from testbed_bringup import processes
+from testbed_bringup.graph import graph_nodes, PLANTS
 from testbed_bringup.processes import DISCOVERY_VARIABLE, discovery_range, node_environment
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
@@ -149,6 +151,46 @@ def test_launch_file_declares_discovery_before_the_nodes(monkeypatch):
     assert functions == [lf._discovery, lf._nodes]
 
 
+@pytest.mark.parametrize('plant', PLANTS)
+def test_launch_file_starts_the_graph_description(monkeypatch, plant):
+    lf = _load_launch_file(monkeypatch)
+    nodes = lf._nodes(_context({}, plant=plant, estimator='true', namespace='tb2'))
+    specs = graph_nodes(plant, estimator=True, namespace='tb2')
+    assert [type(n).__name__ for n in nodes] == ['Node'] * len(specs)
+    for node, spec in zip(nodes, specs):
+        kw = node.kwargs
+        assert kw['output'] == 'screen'
+        assert (kw['package'], kw['executable'], kw['name']) == (spec.package, spec.executable,
+                                                                 spec.name)
+        assert kw['namespace'] == 'tb2' and kw['remappings'] == [('/clock', '/tb2/clock')]
+        n = len(spec.params_files)
+        assert kw['parameters'][:n] == spec.params_files
+        assert kw['parameters'][n:] == ([spec.overrides()] if spec.overrides() else [])
+    with pytest.raises(ValueError, match='estimator'):
+        lf._nodes(_context({}, estimator='maybe'))
+
+
+def test_launch_file_is_a_loop_over_the_description():
+    tree = ast.parse(LAUNCH_FILE.read_text(encoding='utf-8'))
+    calls = [n for n in ast.walk(tree)
+             if isinstance(n, ast.Call) and getattr(n.func, 'id', None) == 'Node']
+    assert len(calls) == 1
+    (call,) = calls
+    assert not call.args and [k.arg for k in call.keywords] == ['output', None]
+    spread = call.keywords[1].value                  # **launch_node_arguments(spec)
+    assert isinstance(spread, ast.Call) and spread.func.id == 'launch_node_arguments'
+    assert 'graph_nodes' in {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    strings = {n.value for n in ast.walk(tree)
+               if isinstance(n, ast.Constant) and isinstance(n.value, str)}
+    named = {s.name for plant in PLANTS for s in graph_nodes(plant)}
+    named |= {s.package for plant in PLANTS for s in graph_nodes(plant)}
+    arguments = {n.args[0].value for n in ast.walk(tree) if isinstance(n, ast.Call)
+                 and getattr(n.func, 'id', None) == 'DeclareLaunchArgument'}
+    assert 'estimator' in arguments                  # an argument, not a node, here
+    found = (strings - arguments) & named
+    assert not found, found                          # no node described in the launch file
+
+
 # --- testbed-launch itself -----------------------------------------------------------------
 def _children(pid):
     """The pids whose parent is ``pid`` (from /proc/<pid>/stat)."""
@@ -221,7 +263,8 @@ def test_testbed_launch_gives_its_nodes_localhost_discovery():
 def _grants():
     """{enclave node: {'publish'|'subscribe'|'reply'|'request': {resolved name}}} of the
     policy (names resolved in the root namespace as SROS2 does: relative -> /name,
-    ~/x -> /<node>/x)."""
+    ~/x -> /<node>/x).
+    """
     root = ET.parse(POLICY).getroot()
     assert root.tag == 'policy' and root.get('version') == '0.2.0'
     out = {}

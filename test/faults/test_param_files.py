@@ -13,9 +13,11 @@ import sys
 
 import pytest
 
-from ros_helpers import REPO
+from testbed_common.testing.paths import REPO
 
-PARAMS = pathlib.Path(__file__).resolve().parent / 'params'
+#: The broken files, one folder per node: the drivers' live with the driver package's tests.
+PARAMS_DIRS = (pathlib.Path(__file__).resolve().parent / 'params',
+               REPO / 'src' / 'testbed_drivers' / 'test' / 'broken_params')
 MODULES = {
     'attitude_controller': 'attitude_control.nodes.controller_node',
     'estimator': 'attitude_control.nodes.estimator_node',
@@ -30,7 +32,7 @@ BATCH = 4                 # node processes started at once (they only parse and 
 
 def cases():
     out = []
-    for node_dir in sorted(PARAMS.iterdir()):
+    for node_dir in sorted(d for base in PARAMS_DIRS for d in base.iterdir()):
         for path in sorted(node_dir.glob('*.yaml')):
             m = HEADER.match(path.read_text().splitlines()[0])
             assert m, f'{path}: first line must be "# refused: key=... rule=..."'
@@ -86,9 +88,9 @@ def test_broken_file_refuses_the_start(outcomes, node, path, key, rule):
     assert rule in line, f'the refusal does not give the rule {rule!r}:\n{line}'
 
 
-SCHEMAS = {'attitude_controller': ('attitude_control.controller_params', 'SCHEMA'),
-           'sim_plant': ('sim_plant.ros_params', 'SCHEMA'),
-           'estimator': ('attitude_control.estimation.parameters', 'SCHEMA')}
+SCHEMAS = {'attitude_controller': ('attitude_control.controller_schema', 'SCHEMA'),
+           'sim_plant': ('sim_plant.plant_schema', 'SCHEMA'),
+           'estimator': ('attitude_control.estimation.estimator_schema', 'SCHEMA')}
 
 
 @pytest.mark.parametrize('node,config', [('attitude_controller', 'controller.yaml'),
@@ -97,7 +99,8 @@ SCHEMAS = {'attitude_controller': ('attitude_control.controller_params', 'SCHEMA
 def test_the_lab_files_apply_in_a_namespace(node, config):
     """config/*.yaml name their nodes /**/<node>: a node in namespace /tb2 gets every value
     of the file (the controller, which has required parameters, would refuse to start
-    otherwise; the log of effective parameters names the file as each value's source)."""
+    otherwise; the log of effective parameters names the file as each value's source).
+    """
     import importlib
     import yaml
     module, attr = SCHEMAS[node]

@@ -1,7 +1,7 @@
 """The plant's share of the safety contract: the e-stop latch and one writer on
 wheels/voltage_cmd.
 
-Pure part: :class:`sim_plant.sim_runtime.SimRuntime` driven with steady times chosen by the
+Pure part: :class:`sim_plant.plant_runtime.SimRuntime` driven with steady times chosen by the
 test (latch, the 1 s hold rule of the reset, the writer conflict in both time modes, a fixed
 diagnostics key set). Graph part: the real plant node (realtime) in a child process and a probe
 node here: a transient-local true reaches the late-joining plant, a volatile publisher's true
@@ -17,10 +17,10 @@ import time
 import pytest
 import yaml
 
-from sim_plant import ros_params
-from sim_plant.sim_runtime import (ERROR, ESTOP_HOLD_S, MULTIPLE_WRITERS_TEXT, OK, SimRuntime,
-                                   ZERO_V)
-from testbed_bringup.graph_params import flat_parameters
+from sim_plant import plant_schema
+from sim_plant.plant_runtime import (ERROR, ESTOP_HOLD_S, MULTIPLE_WRITERS_TEXT, OK, SimRuntime,
+                                     ZERO_V)
+from testbed_bringup.node_parameters_from_scenario import flat_parameters
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 YAML = REPO / 'config' / 'sim_plant.yaml'
@@ -32,7 +32,7 @@ def ideal(**over):
     values = flat_parameters(yaml.safe_load(YAML.read_text())['/**/sim_plant']['ros__parameters'])
     values.update({'sensors.noise': False, 'sensors.encoder_quantisation': False})
     values.update({k.replace('__', '.'): v for k, v in over.items()})
-    return ros_params.load(values)
+    return plant_schema.load(values)
 
 
 def started_lockstep():
@@ -133,7 +133,7 @@ def test_realtime_applies_zero_while_two_writers():
 
 def test_status_keys_are_fixed_and_small():
     from rclpy.serialization import serialize_message
-    from sim_plant.nodes import conversions as conv
+    from sim_plant.nodes import plant_messages as conv
     for mode in ('lockstep', 'realtime'):
         rt = SimRuntime(ideal(time_mode=mode, duration_s=0.15))
         rt.set_command_publishers(1)
@@ -198,8 +198,8 @@ def test_plant_node_estop_latch_reset_and_one_writer():
     from std_msgs.msg import Bool, Float64MultiArray
     from std_srvs.srv import Trigger
 
-    from attitude_control.nodes import topics
-    from ros_helpers import OutputNode, Probe, wait_until
+    from testbed_common.nodes import topics
+    from testbed_common.testing.ros_helpers import OutputNode, Probe, wait_until
 
     probe = Probe('plant_safety_probe')
     node = probe.node
@@ -212,7 +212,8 @@ def test_plant_node_estop_latch_reset_and_one_writer():
 
     def stream():
         """5 V every 20 ms from the one controller; the rogue's 30 V and an active e-stop
-        source's true when set."""
+        source's true when set.
+        """
         while not stop.is_set():
             cmd.publish(Float64MultiArray(data=list(V5)))
             if mode['rogue'] is not None:

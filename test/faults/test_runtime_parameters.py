@@ -33,15 +33,15 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
-from attitude_control import quaternion as Q
-from attitude_control.controller_inputs import ControllerInputs
-from attitude_control.controller_params import (bounds_of, build_runtime, parameter_values,
+from testbed_common import quaternion as Q
+from attitude_control.input_handling import ControllerInputs
+from attitude_control.controller_schema import (bounds_of, build_runtime, parameter_values,
                                                 run_time_change, runtime_config, SCHEMA,
                                                 unused_by_law)
 from attitude_control.laws import make_controller
-from attitude_control.nodes import topics
-from testbed_bringup.graph_params import read_params_file
-from ros_helpers import CONFIG, NodeProcess, Probe, wait_until
+from testbed_common.nodes import topics
+from testbed_bringup.node_parameters_from_scenario import read_params_file
+from testbed_common.testing.ros_helpers import CONFIG, NodeProcess, Probe, wait_until
 
 CONTROLLER = 'attitude_control.nodes.controller_node'
 NODE = '/attitude_controller'
@@ -169,7 +169,8 @@ class Driver:
     def step(self, k):
         """Instant k in, its command out (waited for; inputs re-sent if lost in discovery).
         Only a command stamped k that arrives after the inputs counts: a fault's extra 0 V
-        command is stamped with the controller's clock, which runs ahead of the inputs."""
+        command is stamped with the controller's clock, which runs ahead of the inputs.
+        """
         t_ns = instant(k)[0]
         n0 = len(self.probe.messages(topics.VOLTAGE_TELEMETRY))
 
@@ -252,7 +253,8 @@ def graph():
 
 def compare(drv, ref, n, other=None):
     """Run n instants; the node's commands equal the reference's bit for bit. Returns
-    (whether ``other``, a reference without the change, ever differed; the node's commands)."""
+    (whether ``other``, a reference without the change, ever differed; the node's commands).
+    """
     differed, got_all = False, []
     for _ in range(n):
         k = drv.k + 1

@@ -21,7 +21,7 @@ import time
 
 import pytest
 
-from ros_helpers import OutputNode, wait_for
+from testbed_common.testing.ros_helpers import OutputNode, wait_for
 from testbed_drivers.emulators.virtual_sabertooth import VirtualSabertooth, VirtualSabertoothPty
 from testbed_drivers.sabertooth.bus import (ESTOP_HOLD_S, EstopLatch, MULTIPLE_WRITERS,
                                             SabertoothDriverCore)
@@ -174,7 +174,7 @@ def test_second_writer_zero_and_error_until_one_is_left():
 def test_status_keys_fixed_and_message_small():
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import serialize_message
-    from testbed_drivers import diagnostics as diag
+    from testbed_common.nodes import diagnostics as diag
     core, emu, clock = make_core()
     keys = core.status_keys()
     seen = []
@@ -210,7 +210,8 @@ def test_status_keys_fixed_and_message_small():
 # ------------------------------------------------------------------ the real node
 class Peer:
     """In-process node: streams commands, publishes e-stops with ``ros2 topic pub``'s QoS,
-    makes a second command publisher on demand, records /diagnostics, calls the reset."""
+    makes a second command publisher on demand, records /diagnostics, calls the reset.
+    """
 
     def __init__(self):
         import rclpy

@@ -16,10 +16,12 @@ launch`` runs) in child processes, in a private namespace of the run's isolated 
   their entry point has installed its handlers (read from /proc: SIGTERM caught), and at
   fixed moments after spawn (imports, init, construction, spinning, depending on the
   machine's speed): exit code 0 and no traceback, every time;
-* each phase, deterministically, for both implementations (attitude_control's run_node and
-  testbed_drivers' run_driver): a signal during rclpy.init, during the node's construction,
-  while spinning (launch's pattern), and two more during the node's own shutdown: exit code
-  0, no traceback, and the shutdown ran with the context still valid.
+* each phase, deterministically, for the one runner every node uses
+  (testbed_common.nodes.runner.run_node, the drivers' too): a signal during rclpy.init, during
+  the node's construction, while spinning (launch's pattern), and two more during the node's
+  own shutdown: exit code 0, no traceback, and the shutdown ran with the context still valid;
+  a bad configuration (an error type the node names in ``config_errors``) during the
+  construction: exit code 2, one line naming it, no traceback.
 
 What is asserted are outcomes (exit codes, messages received, the emulator's record, stderr
 text); every wait is for an event, with a generous timeout.
@@ -36,8 +38,8 @@ import time
 import pytest
 from std_msgs.msg import Float64MultiArray
 
-from attitude_control.nodes import topics
-from ros_helpers import CollectingProcess, Probe, wait_until
+from testbed_common.nodes import topics
+from testbed_common.testing.ros_helpers import CollectingProcess, Probe, wait_until
 from testbed_drivers.emulators.virtual_sabertooth import VirtualSabertooth, VirtualSabertoothPty
 
 pytestmark = pytest.mark.ros
@@ -94,7 +96,8 @@ class Script(CollectingProcess):
 
     def wait_for(self, predicate, timeout, what):
         """wait_until, naming this process and its output if it times out or the process
-        exits first."""
+        exits first.
+        """
         def done():
             if self.proc.poll() is not None:
                 raise AssertionError(f'{self.proc.args[0]} exited ({self.proc.returncode}) '
@@ -113,7 +116,8 @@ class Script(CollectingProcess):
 
 def handlers_installed(pid):
     """True once the process catches SIGTERM: the entry point's note-only handlers are in
-    (Python's defaults leave SIGTERM uncaught; rclpy's handler is not installed)."""
+    (Python's defaults leave SIGTERM uncaught; rclpy's handler is not installed).
+    """
     try:
         with open(f'/proc/{pid}/status', encoding='ascii') as f:
             status = dict(line.split(':', 1) for line in f if ':' in line)
@@ -197,7 +201,8 @@ def emulator(tmp_path):
 @pytest.fixture
 def commander(probe):
     """Streams EXPECTED's volts on wheels/voltage_cmd at 50 Hz from the probe (the only
-    writer: there is no controller in this test)."""
+    writer: there is no controller in this test).
+    """
     pub = probe.node.create_publisher(Float64MultiArray, f'{NS_DRIVER}/{topics.VOLTAGE_CMD}',
                                       topics.COMMAND_QOS)
     volts = [EXPECTED[(128, 1)], EXPECTED[(128, 2)], EXPECTED[(129, 1)]]
@@ -284,7 +289,10 @@ PHASE_SCRIPT = textwrap.dedent("""
     from rclpy.node import Node
     from std_msgs.msg import Float64MultiArray
 
-    RUNNER, PHASE = sys.argv[1:3]
+    PHASE = sys.argv[1]
+
+    class WiringError(Exception):
+        pass
 
     def kick(*sigs):
         for sig in sigs:
@@ -295,6 +303,8 @@ PHASE_SCRIPT = textwrap.dedent("""
             if PHASE == 'construction':
                 kick(signal.SIGINT)
                 time.sleep(0.05)
+            if PHASE == 'config':
+                raise WiringError('wheel_channels: wheel x and y on one channel')
             super().__init__('shutdown_demo')   # (rclpy's handler made these raise RCLError)
             self.pub = self.create_publisher(Float64MultiArray, 'demo_cmd', 10)
             self.create_timer(0.01, self.tick)
@@ -320,21 +330,16 @@ PHASE_SCRIPT = textwrap.dedent("""
             kick(signal.SIGINT)
             real_init(**kw)
         rclpy.init = init
-    if RUNNER == 'run_node':
-        from attitude_control.nodes.runner import run_node
-        code = run_node(Demo, None, 'shutdown_demo')
-    else:
-        from testbed_drivers.nodes.spin import run_driver
-        code = run_driver(Demo, None, name='shutdown_demo', safe_stop=Demo.shutdown)
+    from testbed_common.nodes.runner import run_node
+    code = run_node(Demo, None, 'shutdown_demo', config_errors=(WiringError,))
     print(f'exit code {code}', flush=True)
     sys.exit(code)
     """)
 
 
-@pytest.mark.parametrize('runner', ['run_node', 'run_driver'])
 @pytest.mark.parametrize('phase', ['init', 'construction', 'spin', 'cleanup'])
-def test_signal_in_each_phase(runner, phase):
-    proc = subprocess.Popen([sys.executable, '-c', PHASE_SCRIPT, runner, phase,
+def test_signal_in_each_phase(phase):
+    proc = subprocess.Popen([sys.executable, '-c', PHASE_SCRIPT, phase,
                              '--ros-args', '-r', f'__ns:={NS_STARTUP}'],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -354,3 +359,13 @@ def test_signal_in_each_phase(runner, phase):
         assert 'shutdown ran' not in out, out       # nothing was built: nothing to stop
     else:
         assert 'shutdown ran, context ok: True' in out, out + err
+
+
+def test_bad_configuration_exits_2_naming_it():
+    proc = subprocess.run([sys.executable, '-c', PHASE_SCRIPT, 'config',
+                           '--ros-args', '-r', f'__ns:={NS_STARTUP}'],
+                          capture_output=True, text=True, timeout=EXIT_S)
+    assert proc.returncode == 2 and 'Traceback' not in proc.stderr, proc.stdout + proc.stderr
+    assert ('shutdown_demo: refusing to start: wheel_channels: wheel x and y on one channel'
+            in proc.stderr), proc.stderr
+    assert 'shutdown ran' not in proc.stdout and 'exit code 2' in proc.stdout

@@ -1,4 +1,4 @@
-"""The four ament_python packages built and installed by real colcon, as on a lab PC.
+"""The five ament_python packages built, installed and tested by real colcon, as on a lab PC.
 
 ``colcon build`` (colcon-core, colcon-ros, colcon-python-setup-py from requirements.txt, the
 .venv's ``colcon``) runs over a copy of ``src/`` in a temporary workspace, once with the
@@ -11,7 +11,7 @@ or mixins apply. colcon-ros then identifies the packages from package.xml
 environment hooks.
 
 Checked on the result, for every package found under src/ (names from package.xml, console
-scripts parsed from each setup.py, never a stale list; a minimum known set is asserted too):
+scripts parsed from each setup.cfg, never a stale list; a minimum known set is asserted too):
 
 * each console script is ``lib/<pkg>/<exe>`` (the setup.cfg ``install_scripts`` rule that
   ``ros2 run`` relies on), a regular executable file whose interpreter exists;
@@ -19,11 +19,10 @@ scripts parsed from each setup.py, never a stale list; a minimum known set is as
   ``share/ament_index/resource_index/packages/<pkg>``, every ``launch/*`` file of the package
   under ``share/<pkg>/launch`` and every ``config/*.yaml`` under ``share/<pkg>/config``;
 * after ``source install/setup.bash``: the argparse executables answer ``--help``, every
-  console-script entry point imports and is callable, and ``attitude_control.quaternion``
+  console-script entry point imports and is callable, and ``testbed_common.quaternion``
   resolves to the install tree, not to src/ (the .venv holds the packages in editable mode,
   so this proves the PYTHONPATH colcon writes takes precedence).
 """
-import ast
 import os
 import pathlib
 import shutil
@@ -41,7 +40,7 @@ SRC = REPO / 'src'
 PYTHON = sys.executable
 COLCON = pathlib.Path(PYTHON).parent / 'colcon'
 
-# Minimum console scripts each package must keep declaring (setup.py may add more).
+# Minimum console scripts each package must keep declaring (setup.cfg may add more).
 KNOWN_SCRIPTS = {
     'attitude_control': {'controller', 'estimator'},
     'sim_plant': {'plant'},
@@ -64,24 +63,17 @@ def read_package_xml(pkg_dir):
     return root.findtext('name').strip(), build_type
 
 
-def console_scripts(setup_py):
-    """Return {script: (module, attr)} from the entry_points literal of setup.py's setup()."""
-    tree = ast.parse(setup_py.read_text(), str(setup_py))
-    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
-             and getattr(n.func, 'id', getattr(n.func, 'attr', None)) == 'setup']
-    assert len(calls) == 1, f'{setup_py}: expected exactly one setup() call'
-    kwargs = {kw.arg: kw.value for kw in calls[0].keywords}
-    if 'entry_points' not in kwargs:
-        return {}
-    try:
-        entry_points = ast.literal_eval(kwargs['entry_points'])
-    except ValueError as exc:
-        raise AssertionError(f'{setup_py}: entry_points is not a literal ({exc})') from exc
+def console_scripts(setup_cfg):
+    """Return {script: (module, attr)} from the [options.entry_points] of setup.cfg."""
+    import configparser
+    cfg = configparser.ConfigParser(interpolation=None)
+    cfg.read(setup_cfg)
+    spec_text = cfg.get('options.entry_points', 'console_scripts', fallback='')
     scripts = {}
-    for spec in entry_points.get('console_scripts', []):
+    for spec in filter(None, (s.strip() for s in spec_text.splitlines())):
         name, _, target = (s.strip() for s in spec.partition('='))
         module, _, attr = (s.strip() for s in target.partition(':'))
-        assert name and module and attr, f'{setup_py}: malformed console script {spec!r}'
+        assert name and module and attr, f'{setup_cfg}: malformed console script {spec!r}'
         scripts[name] = (module, attr)
     return scripts
 
@@ -91,7 +83,7 @@ def discover_packages():
     for pkg_dir in sorted(p.parent for p in SRC.glob('*/package.xml')):
         name, build_type = read_package_xml(pkg_dir)
         pkgs[name] = {'dir': pkg_dir, 'build_type': build_type,
-                      'scripts': console_scripts(pkg_dir / 'setup.py')}
+                      'scripts': console_scripts(pkg_dir / 'setup.cfg')}
     return pkgs
 
 
@@ -140,12 +132,12 @@ class Install:
     def prefix(self, pkg):
         return self.root if self.layout == 'merged' else self.root / pkg
 
-    def run_sourced(self, command, stdin=None):
+    def run_sourced(self, command, stdin=None, timeout_s=RUN_TIMEOUT_S):
         """Run a bash command after ``source <install>/setup.bash``, as a user would."""
         script = f'source "{self.root / "setup.bash"}" && {command}'
         return subprocess.run(['bash', '-c', script], cwd=self.root.parent, env=self.env,
                               input=stdin, capture_output=True, text=True,
-                              timeout=RUN_TIMEOUT_S)
+                              timeout=timeout_s)
 
 
 @pytest.fixture(scope='module', params=LAYOUTS)
@@ -175,10 +167,10 @@ def test_packages_are_ament_python(packages):
         assert pkg['build_type'] == 'ament_python', f'{name}: build_type {pkg["build_type"]!r}'
 
 
-def test_setup_py_declares_known_scripts(packages):
+def test_setup_cfg_declares_known_scripts(packages):
     for name, known in KNOWN_SCRIPTS.items():
         missing = known - set(packages[name]['scripts'])
-        assert not missing, f'{name}/setup.py no longer declares {sorted(missing)}'
+        assert not missing, f'{name}/setup.cfg no longer declares {sorted(missing)}'
 
 
 def test_colcon_built_every_package_as_ament_python(install, packages):
@@ -255,9 +247,52 @@ def test_entry_points_import_from_install(install, packages):
 
 def test_quaternion_resolves_to_install(install):
     proc = install.run_sourced(
-        f'"{PYTHON}" -c "import attitude_control.quaternion as m; print(m.__file__)"')
+        f'"{PYTHON}" -c "import testbed_common.quaternion as m; print(m.__file__)"')
     assert proc.returncode == 0, proc.stderr
     path = pathlib.Path(proc.stdout.strip()).resolve()
-    expected = install.prefix('attitude_control').resolve()
+    expected = install.prefix('testbed_common').resolve()
     assert path.is_relative_to(expected), f'imported from {path}, not from {expected}'
     assert not path.is_relative_to(SRC.resolve()), f'imported from src/: {path}'
+
+
+#: The package whose whole test suite ``colcon test`` runs here (the others' suites take
+#: minutes; each is run the same way by hand: README, "Tests").
+COLCON_TESTED = 'testbed_common'
+COLCON_TEST_TIMEOUT_S = 900         # a hang fails, a slow machine does not
+
+
+def test_every_package_has_tests_colcon_finds(packages):
+    # ament_python layout: tests in <pkg>/test, a pytest.ini there (colcon test runs pytest in
+    # the package folder) and a conftest that isolates the run's ROS domain
+    for name, info in packages.items():
+        tests = sorted((info['dir'] / 'test').rglob('test_*.py'))
+        assert tests, f'{name}: no tests under {info["dir"] / "test"}'
+        ini = (info['dir'] / 'pytest.ini').read_text()
+        assert 'testpaths = test' in ini, f'{name}/pytest.ini: {ini}'
+        conftest = (info['dir'] / 'test' / 'conftest.py').read_text()
+        assert 'import testbed_common.testing.isolation' in conftest, name
+
+
+def _collected(install, pkg_dir):
+    """Test ids pytest collects in a package folder, as colcon test runs it (sourced)."""
+    proc = install.run_sourced(f'cd "{pkg_dir}" && "{PYTHON}" -m pytest --collect-only -q '
+                               '-p no:cacheprovider')
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return [line for line in proc.stdout.splitlines() if '::' in line]
+
+
+@pytest.mark.parametrize('install', ['isolated'], indirect=True)     # once, isolated layout
+def test_colcon_test_runs_the_package_tests(install):
+    ws = install.root.parent
+    cmd = (f'"{COLCON}" --log-base "{ws / "log_test"}" test --base-paths "{ws / "ws" / "src"}" '
+           f'--build-base "{ws / "build"}" --install-base "{install.root}" '
+           f'--packages-select {COLCON_TESTED}')
+    proc = install.run_sourced(cmd, timeout_s=COLCON_TEST_TIMEOUT_S)
+    xml = ws / 'build' / COLCON_TESTED / 'pytest.xml'
+    assert proc.returncode == 0 and xml.is_file(), f'{cmd}\n{proc.stdout}\n{proc.stderr}'
+    junit = ET.parse(xml).getroot()
+    suite = junit if junit.tag == 'testsuite' else junit.find('testsuite')
+    ran = int(suite.get('tests'))
+    assert int(suite.get('failures')) == 0 and int(suite.get('errors')) == 0, suite.attrib
+    expected = _collected(install, ws / 'ws' / 'src' / COLCON_TESTED)
+    assert ran == len(expected) > 0, (ran, len(expected))

@@ -1,4 +1,6 @@
-"""Attitude error kinematics and the sliding variable (DERIVATION.md sections 3-4).
+"""Attitude error kinematics and the sliding variable.
+
+docs/model.md, sections Error kinematics and Sliding surface.
 
 * Error quaternion (Eq. 10): ``dq = q (x) q_d^-1 = [eta, eps]``; A(dq) maps desired-frame
   components to body components.
@@ -22,7 +24,7 @@ import math
 
 import numpy as np
 
-from . import quaternion as Q
+from testbed_common import quaternion as Q
 
 
 def sgn(x):
@@ -77,8 +79,8 @@ def tracking_error(q, omega, q_d, omega_d, omega_dot_d, lam):
 
 def tracking_error_floats(q, omega, q_d, omega_d, omega_dot_d, lam):
     """:func:`tracking_error` on Python floats: ``(dq, sigma, omega_d_body, d_omega, s,
-    omega_dot_eq, omega_dot_ff)``, the vectors as tuples (the control laws' hot path; numpy
-    costs about 1 us per operation on 3-vectors).
+    omega_dot_eq, omega_dot_ff)``, the vectors as tuples (the control laws' hot path; numpy's
+    per-call overhead dominates on 3-vectors).
 
     The two products with A(dq) stay numpy's (BLAS, fused multiply-adds): written out in
     Python they would differ in the last bit, and the results must stay bit for bit those of
@@ -130,7 +132,7 @@ def omega_dot_eq_paper(q, omega, q_d, omega_d, omega_dot_d, lam):
     Vector part of ``[-w (x) dq_dot + dq_dot (x) w_d + dq (x) w_dot_d + q_A (x) dq_dot]
     (x) dq^-1``, from setting d s_bar/dt = 0 with dq_dot = 1/2 (w (x) dq - dq (x) w_d). It agrees
     with :func:`tracking_error`'s exact ``omega_dot_eq`` to O(|eps|^3) near the surface
-    (DERIVATION.md section 4); kept as a documented, tested alternative.
+    (docs/model.md, section Equivalent acceleration); kept as a documented, tested alternative.
     """
     dq = error_quaternion(q, q_d)
     wb = Q.vec(omega)
@@ -145,7 +147,7 @@ def omega_dot_eq_paper(q, omega, q_d, omega_d, omega_dot_d, lam):
 def euler_errors_321(q, q_d):
     """(roll, pitch, yaw) errors phi - phi_d, theta - theta_d, psi - psi_d, wrapped to +-pi, rad.
 
-    DERIVATION.md section 10: our reading of the paper's Table 1.
+    docs/model.md, section Error metrics: the suite's reading of the paper's Table 1.
     """
     y, p, r = Q.to_euler_321(q)
     yd, pd, rd = Q.to_euler_321(q_d)

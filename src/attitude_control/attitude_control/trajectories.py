@@ -11,7 +11,8 @@ Kinds:
 * :class:`Hold` - regulation to a fixed attitude;
 * :class:`EulerHarmonic321` - 3-2-1 Euler angles, each ``offset + a sin(w t + phase)``: the paper's
   section-6 path ``[psi, theta, phi] = [sin 0.1257t, cos 0.0785t, -sin 0.1047t]`` rad and the
-  section-7 path ``[cos 0.1257t, cos 0.0785t, -cos 0.1047t]`` rad (DERIVATION.md section 9);
+  section-7 path ``[cos 0.1257t, cos 0.0785t, -cos 0.1047t]`` rad (docs/model.md, section
+  Parameters);
 * :class:`EigenAxisSlew` - rest-to-rest rotation about a fixed axis with a quintic (minimum-jerk)
   angle profile: zero rate and acceleration at both ends.
 """
@@ -20,7 +21,7 @@ import math
 
 import numpy as np
 
-from . import quaternion as Q
+from testbed_common import quaternion as Q
 
 
 @dataclass
@@ -64,7 +65,7 @@ class Harmonic:
 class EulerHarmonic321:
     """3-2-1 Euler-angle path: yaw psi(t), pitch theta(t), roll phi(t), each a :class:`Harmonic`.
 
-    Body rates of the desired frame (DERIVATION.md section 1)::
+    Body rates of the desired frame (docs/model.md, section Conventions)::
 
         p = phi_dot - psi_dot s_theta
         q = theta_dot c_phi + psi_dot s_phi c_theta
@@ -109,7 +110,9 @@ def section6_path():
 
 
 def section7_path():
-    """The section-7 path [cos 0.1257t, cos 0.0785t, -cos 0.1047t] rad (DERIVATION.md sec. 9)."""
+    """The section-7 path [cos 0.1257t, cos 0.0785t, -cos 0.1047t] rad (docs/model.md,
+    section Parameters).
+    """
     half_pi = 0.5 * math.pi
     return EulerHarmonic321(Harmonic(1.0, 0.1257, half_pi), Harmonic(1.0, 0.0785, half_pi),
                             Harmonic(-1.0, 0.1047, half_pi))

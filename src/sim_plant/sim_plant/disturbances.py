@@ -2,9 +2,9 @@
 
 Each disturbance is a callable object ``torque(t_s, q) -> (tx, ty, tz)`` of the time and the
 attitude (the gravity torque of a centre-of-mass offset depends on the attitude), evaluated at
-the RK4 stage times (DERIVATION.md section 7). For the compiled integrator each one also says
-how it splits (:meth:`split`): a time-only torque ``f(ts) -> (len(ts), 3) array`` evaluated
-for an array of times at once, plus the first moment
+the RK4 stage times (docs/model.md, section Discrete implementation). For the compiled
+integrator each one also says how it splits (:meth:`split`): a time-only torque
+``f(ts) -> (len(ts), 3) array`` evaluated for an array of times at once, plus the first moment
 ``M = m g r_cm`` (N m) of a centre-of-mass offset, whose torque ``A(q) e_z x M`` the kernel
 evaluates at each stage attitude. A user-defined disturbance without ``split`` still works (on
 the slower generic integrator).

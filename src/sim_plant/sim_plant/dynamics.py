@@ -1,4 +1,4 @@
-"""Rigid body with three body-axis reaction wheels on DC motors (DERIVATION.md section 2).
+"""Rigid body with three body-axis reaction wheels on DC motors (docs/model.md, section Plant).
 
 State ``(q, omega, Omega)``:
 
@@ -19,9 +19,9 @@ with ``c_e = J_w K_G / T_m`` [N m/V] and ``c_d = J_w / T_m`` [N m s/rad] (Eqs. 2
 paper's Eq. 31 uses ``Omega + omega`` (erratum E8), available as ``damping='absolute'``.
 
 :func:`derivative_reference` states the equations in matrix form (numpy); the integrator runs
-them compiled (:mod:`sim_plant.kernel`, numba) because interpreted Python spends ~50 us per
-control period on the 20 right-hand-side evaluations of RK4 with 5 sub-steps
-(bench/bench_scenario.py). The tests integrate the reference with the generic
+them compiled (:mod:`sim_plant.compiled_plant`, numba) because in interpreted Python the 20
+right-hand-side evaluations of RK4 with 5 sub-steps would dominate the control period
+(bench/bench_scenario.py measures both). The tests integrate the reference with the generic
 :func:`sim_plant.integrator.rk4_zoh` and check that the two agree.
 """
 from dataclasses import dataclass
@@ -95,7 +95,7 @@ def derivative_reference(params, state, e_a, tau_d):
         e_a: armature voltages (3,), V (not clipped here).
         tau_d: disturbance torque on the body (3,), body axes, N m.
     """
-    from attitude_control import quaternion as Q
+    from testbed_common import quaternion as Q
     q, w, W = state.q, state.omega, state.Omega
     W_rel = W + w if params.damping == 'absolute' else W
     u = params.c_e * np.asarray(e_a) - params.c_d * W_rel
@@ -112,11 +112,11 @@ def make_period_stepper(params):
     ``x = [qw, qx, qy, qz, wx, wy, wz, Wx, Wy, Wz]``, ``e_a`` the held voltages (V) and
     ``disturbance(t, q) -> tau`` (N m, body axes) is evaluated at the RK4 stage times; q is
     renormalised after each sub-step. The equations are those of :func:`derivative_reference`,
-    run by the compiled kernel of :mod:`sim_plant.kernel` when the disturbance can be split into
-    time-only torques plus a centre-of-mass gravity torque (all built-in ones can), and by the
-    generic :func:`sim_plant.integrator.rk4_zoh` on the numpy reference otherwise.
+    run by the compiled kernel of :mod:`sim_plant.compiled_plant` when the disturbance can be
+    split into time-only torques plus a centre-of-mass gravity torque (all built-in ones can),
+    and by the generic :func:`sim_plant.integrator.rk4_zoh` on the numpy reference otherwise.
     """
-    from . import kernel
+    from . import compiled_plant as kernel
     from .integrator import rk4_zoh
     P = kernel.pack_params(params)
 

@@ -1,4 +1,7 @@
-"""Fixed-step RK4 with zero-order-hold inputs and sub-steps (DERIVATION.md section 7)."""
+"""Fixed-step RK4 with zero-order-hold inputs and sub-steps.
+
+docs/model.md, section Discrete implementation.
+"""
 
 
 def rk4_zoh(rhs, x, e_a, t0, period_s, substeps, disturbance, normalize):

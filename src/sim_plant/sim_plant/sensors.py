@@ -12,7 +12,7 @@ ADXL345 and HMC5883L datasheets:
 * HMC5883L magnetometer at gain 1090 LSB/G (+-1.3 G): output -2048..2047, an axis that
   overflows reads -4096, noise floor about 2 mG, 75 Hz maximum continuous output rate.
 
-Frames and conventions follow ``attitude_control.quaternion`` (paper quaternion, scalar first,
+Frames and conventions follow ``testbed_common.quaternion`` (paper quaternion, scalar first,
 ``A(q)`` maps lab components to body components). The IMU axes are the body axes. The lab frame
 has z up, so gravity is ``-g z_lab`` and an accelerometer at rest measures the specific force
 ``+g A(q) z_lab``. All outputs are in SI units (rad/s, m/s^2, T) after quantisation to the LSB
@@ -82,7 +82,7 @@ def _floats3(v):
 
 @dataclass
 class GY80Params:
-    """Parameters of :class:`GY80Model`; the defaults are the datasheet figures (NOTES.md s.2).
+    """Parameters of :class:`GY80Model`; the defaults are the datasheet figures (above).
 
     Unit suffixes: ``_dps`` degrees per second, ``_lsb`` register counts, ``_g`` standard
     gravities, ``_T`` tesla, ``_Hz``, ``_s``.
@@ -148,8 +148,8 @@ class GY80Model:
     ``q`` (paper quaternion) and body rate ``omega_rad_s`` (body axes). Call it with
     non-decreasing times; the bias random walk advances with the elapsed time.
 
-    The parameters are read once, in the constructor. A sample runs on Python floats (numpy
-    costs ~1 us per operation on 3-vectors, and the plant samples every period) and draws all
+    The parameters are read once, in the constructor. A sample runs on Python floats (numpy's
+    per-call overhead dominates on 3-vectors, and the plant samples every period) and draws all
     its random numbers in one call, in the order bias drift, gyro, accelerometer, magnetometer:
     the same stream as one ``normal(0, sigma, 3)`` draw per quantity.
     """
@@ -354,8 +354,8 @@ class EncoderModel:
     for x4 decoding). ``measure`` returns the angle quantised to whole counts and the speed from
     the count difference over the interval since the previous call, like the host computes it.
     With ``spike_probability`` > 0 a reading is occasionally corrupted by about
-    +-``spike_scale`` counts (torn multi-byte reads, NOTES.md s.4.1), which shows as a pair of
-    large opposite speed spikes, as seen on the paper's encoders.
+    +-``spike_scale`` counts (torn multi-byte reads of a counter an interrupt updates), which
+    shows as a pair of large opposite speed spikes, as seen on the paper's encoders.
     """
 
     def __init__(self, counts_per_rev, seed=0, spike_probability=0.0, spike_scale=100):

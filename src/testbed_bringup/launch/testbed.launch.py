@@ -3,9 +3,11 @@
 Arguments: ``plant`` (sim, hardware, emulated), ``estimator`` (true: estimate the attitude from
 the raw IMU even in simulation), ``time_mode`` (realtime or lockstep, simulation only),
 ``namespace`` (to hold a second testbed), ``discovery`` (auto, localhost, subnet,
-system_default). The node set comes from testbed_bringup.graph, the same description the venv
-launcher ``testbed-launch`` uses; parameters from share/testbed_bringup/config (the repository's
-config/ folder).
+system_default). The nodes - package, executable, name, parameter files and overrides,
+namespace, remaps, environment - come from testbed_bringup.graph (``graph_nodes``,
+``launch_node_arguments``), the one description the venv launcher ``testbed-launch`` and the
+graph runner start too; parameters from share/testbed_bringup/config (the repository's config/
+folder).
 
 Discovery: the nodes get ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (this computer only) unless
 the environment of ``ros2 launch`` sets that variable (``discovery:=auto``, the default) or
@@ -19,14 +21,16 @@ from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction, SetEn
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from testbed_bringup.graph import graph_nodes, PLANTS, TIME_MODES
+from testbed_bringup.graph import (graph_nodes, launch_node_arguments, parse_flag, PLANTS,
+                                   TIME_MODES)
 from testbed_bringup.processes import (DISCOVERY_AUTO, DISCOVERY_CHOICES, DISCOVERY_VARIABLE,
                                        discovery_range)
 
 
 def _discovery(context):
     """Set the discovery range for the node processes (only when the environment does not set
-    it, or when ``discovery:=`` names one) and log the range in effect."""
+    it, or when ``discovery:=`` names one) and log the range in effect.
+    """
     environ = getattr(context, 'environment', None)
     environ = os.environ if environ is None else environ
     value, why = discovery_range(LaunchConfiguration('discovery').perform(context), environ)
@@ -37,14 +41,12 @@ def _discovery(context):
 
 
 def _nodes(context):
-    plant = LaunchConfiguration('plant').perform(context)
-    estimator = LaunchConfiguration('estimator').perform(context).lower() in ('1', 'true')
-    time_mode = LaunchConfiguration('time_mode').perform(context)
-    namespace = LaunchConfiguration('namespace').perform(context)
-    return [Node(package=spec.package, executable=spec.executable, name=spec.name,
-                 namespace=namespace, output='screen',
-                 parameters=list(spec.params_files) + ([spec.params] if spec.params else []))
-            for spec in graph_nodes(plant, estimator, time_mode)]
+    """One Node action per node of the graph description (nothing else decided here)."""
+    def arg(name):
+        return LaunchConfiguration(name).perform(context)
+    specs = graph_nodes(arg('plant'), parse_flag(arg('estimator'), 'estimator'),
+                        arg('time_mode'), namespace=arg('namespace'))
+    return [Node(output='screen', **launch_node_arguments(spec)) for spec in specs]
 
 
 def generate_launch_description():

@@ -1,8 +1,12 @@
 """``testbed-launch``: start the testbed graph from the virtual environment, no ROS install
-needed; the same node set as ``ros2 launch testbed_bringup testbed.launch.py``.
+needed; the same node set as ``ros2 launch testbed_bringup testbed.launch.py`` (both read the
+one description of :mod:`testbed_bringup.graph`).
 
-    testbed-launch plant:=sim [estimator:=true] [time_mode:=lockstep] [namespace:=tb2]
+    testbed-launch plant:=sim|hardware|emulated [estimator:=true|false]
+                   [time_mode:=realtime|lockstep] [namespace:=tb2]
                    [discovery:=auto|localhost|subnet|system_default]
+
+``namespace`` holds a second testbed: every node in it, ``/clock`` remapped into it.
 
 Discovery: the nodes get ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (this computer only) unless
 the environment sets that variable (discovery:=auto, the default) or discovery:= names a range,
@@ -10,14 +14,12 @@ which wins over the environment; the range in effect is printed at start.
 
 Ctrl-C stops every node (each sends its safe outputs first).
 """
-import os
 import sys
 import tempfile
 import time
 
 from .graph import graph_nodes
-from .graph_params import write_params_file
-from .processes import DISCOVERY_AUTO, DISCOVERY_VARIABLE, node_environment, NodeProcess
+from .processes import DISCOVERY_AUTO, DISCOVERY_VARIABLE, node_environment, start_node
 
 
 def parse(argv):
@@ -42,25 +44,20 @@ def main(argv=None):
         return 0
     try:
         a = parse(argv)
-        specs = graph_nodes(a['plant'], a['estimator'].lower() in ('1', 'true'), a['time_mode'])
+        specs = graph_nodes(a['plant'], a['estimator'], a['time_mode'],
+                            namespace=a['namespace'])
         env, discovery, why = node_environment(a['discovery'])
-    except ValueError as exc:
+    except (ValueError, FileNotFoundError) as exc:     # a bad argument, no config folder
         print(f'testbed-launch: {exc}', file=sys.stderr)
         return 2
     print(f'discovery: {DISCOVERY_VARIABLE}={discovery} ({why})', flush=True)
     logdir = tempfile.mkdtemp(prefix='testbed_launch_')
     procs = []
-    for spec in specs:
-        files = list(spec.params_files)
-        if spec.params:
-            files.append(write_params_file(os.path.join(logdir, f'{spec.name}.overrides.yaml'),
-                                           spec.name, spec.params))
-        ros_args = ['-r', f'__ns:=/{a["namespace"]}'] if a['namespace'] else []
-        procs.append(NodeProcess(spec.package, spec.executable, files, ros_args=ros_args,
-                                 log_path=os.path.join(logdir, f'{spec.name}.log'), env=env))
-        print(f'started {spec.package}/{spec.executable} as {spec.name} '
-              f'(log {logdir}/{spec.name}.log)', flush=True)
     try:
+        for spec in specs:
+            procs.append(start_node(spec, logdir, env=env))
+            print(f'started {spec.package}/{spec.executable} as {spec.fqn} '
+                  f'(log {procs[-1].log_path})', flush=True)
         while all(p.alive() for p in procs):
             time.sleep(0.2)
         for p in procs:

@@ -1,11 +1,11 @@
 """``testbed-main``: the project's main job.
 
-Starts the ROS 2 graph - the simulated-plant node and the controller node as separate
-processes over DDS, in lockstep - on the paper's Fig. 6 conditions (adaptive-sliding,
-J_hat(0) = 10 J, harmonic disturbance, both estimators; config/scenarios/fig6_gy80.yaml, tuned
-for sensor noise) with the GY-80 sensor model (noise, bias, quantisation) and encoder
-quantisation on, and prints the same metrics table as the
-scenario command, the JSON and the path of its plots.
+Starts the ROS 2 graph - the simulated-plant node and the controller node of the graph
+description (testbed_bringup.graph) as separate processes over DDS, in lockstep - on the
+paper's Fig. 6 conditions (adaptive-sliding, J_hat(0) = 10 J, harmonic disturbance, both
+estimators; config/scenarios/fig6_gy80.yaml, tuned for sensor noise) with the GY-80 sensor
+model (noise, bias, quantisation) and encoder quantisation on, and prints the same metrics
+table as the scenario command, the JSON and the path of its plots.
 
     testbed-main [--scenario FILE] [--ideal-sensors] [--out DIR]
 """
@@ -15,9 +15,9 @@ import os
 import shutil
 import sys
 
-from attitude_control.validation import ConfigError
-from .graph import config_dir
-from .graph_run import GraphError, run_graph
+from testbed_common.config_files import config_dir
+from testbed_common.validation import ConfigError
+from .run_on_graph import GraphError, run_graph
 from .report import table
 from .scenario_cli import result_record
 from .scenario_config import load_scenario

@@ -1,7 +1,7 @@
 """Tracking metrics, accumulated online so a run's memory does not grow with its length.
 
-Per axis (roll, pitch, yaw = phi - phi_d, theta - theta_d, psi - psi_d, 3-2-1, degrees,
-DERIVATION.md section 10):
+Per axis (roll, pitch, yaw = phi - phi_d, theta - theta_d, psi - psi_d, 3-2-1, degrees;
+docs/model.md, section Error metrics):
 
 * ``rms_deg``: RMS over the whole run; ``rms_after_transient_deg``: RMS for t >= transient_s;
 * ``settle_1deg_s`` / ``settle_0p1deg_s``: the first time after which |error| stays below 1 deg /
@@ -42,7 +42,8 @@ class MetricsAccumulator:
     def add(self, t, euler_err_rad, error_angle_rad, e_a, Omega):
         """Record one period: time (s), Euler errors (rad), error angle (rad), voltages (V) and
         wheel speeds (rad/s; NaN where not measured). Non-finite errors or voltages mark the run
-        as not finite (diverged)."""
+        as not finite (diverged).
+        """
         err_deg = np.abs(euler_err_rad) * (180.0 / math.pi)
         e0, e1, e2 = e_a.tolist()
         if not math.isfinite(float(err_deg[0] + err_deg[1] + err_deg[2]) + e0 + e1 + e2):

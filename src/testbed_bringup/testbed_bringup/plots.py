@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from attitude_control import quaternion as Q
+from testbed_common import quaternion as Q
 from .metrics import AXES
 
 
@@ -18,7 +18,9 @@ def _euler_deg(qs):
 
 
 def plot_run(result, path, title=None, e_max_V=None):
-    """Write the figure of a :class:`~testbed_bringup.runner.RunResult` to ``path`` (PNG)."""
+    """Write the figure of a :class:`~testbed_bringup.run_in_process.RunResult` to ``path``
+    (PNG).
+    """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt

@@ -1,5 +1,6 @@
 """Start the suite's nodes as separate processes from the virtual environment (no ``ros2``
-command needed): ``python -m <module> --ros-args ...`` with the node's parameters file.
+command needed): ``python -m <module> --ros-args ...`` with the node's parameters file;
+:func:`start_node` starts one node of the graph description (:class:`.graph.NodeSpec`).
 
 Discovery (:func:`discovery_range`, :func:`node_environment`): the launchers (``testbed-launch``
 and ``launch/testbed.launch.py``) give their node processes ``ROS_AUTOMATIC_DISCOVERY_RANGE=
@@ -49,7 +50,8 @@ def discovery_range(choice=DISCOVERY_AUTO, environ=None):
 
 def node_environment(choice=DISCOVERY_AUTO, environ=None):
     """A copy of ``environ`` (default ``os.environ``) for the node processes, with the
-    discovery range of :func:`discovery_range`; returns ``(env, value, reason)``."""
+    discovery range of :func:`discovery_range`; returns ``(env, value, reason)``.
+    """
     env = dict(os.environ if environ is None else environ)
     value, reason = discovery_range(choice, env)
     env[DISCOVERY_VARIABLE] = value
@@ -63,7 +65,7 @@ MODULES = {
     ('sim_plant', 'plant'): 'sim_plant.nodes.plant_node',
     ('testbed_drivers', 'sabertooth_driver'): 'testbed_drivers.nodes.sabertooth_driver',
     ('testbed_drivers', 'sensor_link_driver'): 'testbed_drivers.nodes.sensor_link_driver',
-    ('testbed_bringup', 'emulated_hardware'): 'testbed_bringup.nodes.emulated_hardware',
+    ('testbed_bringup', 'emulated_hardware'): 'testbed_bringup.nodes.emulated_hardware_node',
 }
 
 
@@ -71,7 +73,8 @@ def node_command(package, executable):
     """The command that starts a node: its console script beside this interpreter (the
     virtual environment's bin/: its entry point installs the signal handlers before the heavy
     imports, so a Ctrl-C at any moment of start-up exits cleanly), else ``python -m`` its
-    module."""
+    module.
+    """
     script = os.path.join(os.path.dirname(sys.executable), executable)
     if os.path.isfile(script) and os.access(script, os.X_OK):
         return [script]
@@ -119,3 +122,24 @@ class NodeProcess:
             return ''
         with open(self.log_path, encoding='utf-8', errors='replace') as f:
             return ''.join(f.readlines()[-n:])
+
+
+def start_node(spec, workdir, env=None):
+    """Start the node :class:`~.graph.NodeSpec` ``spec`` as a process; its log is
+    ``workdir/<name>.log``.
+
+    Its parameter files in order, then its overrides (:meth:`~.graph.NodeSpec.overrides`)
+    written as ``workdir/<name>.overrides.yaml`` (a ``/**/<name>`` section, so it applies in
+    the node's namespace), then its namespace and remaps; the environment is ``env`` (default
+    ``os.environ``) with the spec's own variables on top. Returns the :class:`NodeProcess`.
+    """
+    from .node_parameters_from_scenario import write_params_file
+    files = [str(f) for f in spec.params_files]
+    overrides = spec.overrides()
+    if overrides:
+        files.append(write_params_file(os.path.join(workdir, f'{spec.name}.overrides.yaml'),
+                                       spec.name, overrides))
+    proc_env = dict(os.environ if env is None else env)
+    proc_env.update({k: str(v) for k, v in spec.env.items()})
+    return NodeProcess(spec.package, spec.executable, files, ros_args=spec.ros_args(),
+                       log_path=os.path.join(workdir, f'{spec.name}.log'), env=proc_env)

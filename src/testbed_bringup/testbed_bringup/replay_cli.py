@@ -11,10 +11,10 @@ import sys
 
 import yaml
 
-from attitude_control.validation import ConfigError
+from testbed_common.validation import ConfigError
 from .bags.reader import BagError, open_bag
 from .bags.replay import replay
-from .graph_params import read_params_file
+from .node_parameters_from_scenario import read_params_file
 
 
 def _override(text):

@@ -27,7 +27,8 @@ def table(rows):
 
 def table1(rows):
     """The paper's Table 1 layout: one line per run, RMS Euler-angle error after the transient
-    per axis (degrees), side by side."""
+    per axis (degrees), side by side.
+    """
     head = f'{"run":40s} {"roll":>8s} {"pitch":>8s} {"yaw":>8s}'
     lines = ['RMS error for t >= T, degrees (Table 1)', head, '-' * len(head)]
     for name, m in rows:

@@ -10,9 +10,9 @@ import json
 import os
 import sys
 
-from attitude_control.validation import ConfigError
+from testbed_common.validation import ConfigError
 from .report import table
-from .runner import run_scenario
+from testbed_bringup.run_in_process import run_scenario
 from .scenario_config import load_scenario
 
 

@@ -3,11 +3,15 @@
 :class:`SerialPort` wraps pyserial with the behaviour every driver on this testbed needs:
 
 * exclusive open (``exclusive=True``: a POSIX ``flock``, a second opener gets a clear error);
-* non-blocking reads (:meth:`SerialPort.read` returns whatever bytes are waiting, maybe ``b''``);
+* non-blocking reads (:meth:`SerialPort.read` returns whatever bytes are waiting, maybe ``b''``),
+  and :meth:`SerialPort.wait_readable` to block until bytes arrive (a reader thread);
 * never raises on I/O: any failure closes the port, is counted and kept in
   :attr:`SerialPort.last_error` as a readable sentence (e.g. a missing device names the path);
 * reconnect with exponential back-off: call :meth:`SerialPort.ensure_open` periodically (e.g.
-  from a timer); it reopens only when the back-off delay has elapsed;
+  from a timer); it reopens only when the back-off delay has elapsed. The delays have no
+  default here: each driver passes its parameters' (the schemas of
+  :mod:`testbed_drivers.sabertooth.parameters` and :mod:`testbed_drivers.sensor_link.parameters`
+  are the one place of a default);
 * :attr:`SerialPort.open_count` increases on every successful open, so a caller can detect a
   reconnect and re-initialise the device (and refuse to resume stale commands);
 * writes judge the device, not the scheduler (:meth:`SerialPort.write`): a write fails only if
@@ -16,8 +20,8 @@
 
 Example::
 
-    port = SerialPort('/dev/testbed_sensors', 115200)
-    if port.ensure_open():
+    port = SerialPort('/dev/testbed_sensors', 115200, backoff_initial_s=0.2, backoff_max_s=2.0)
+    if port.ensure_open() and port.wait_readable(0.05):
         data = port.read()
         port.write(b'...')
     diagnostics_values = port.stats()
@@ -54,7 +58,7 @@ class SerialPort:
 
     """
 
-    def __init__(self, port, baud, backoff_initial_s=0.2, backoff_max_s=2.0,
+    def __init__(self, port, baud, backoff_initial_s, backoff_max_s,
                  write_timeout_s=0.05, exclusive=True, clock=time.monotonic,
                  serial_factory=serial.Serial):
         self.port = port
@@ -139,6 +143,26 @@ class SerialPort:
             return b''
         self.bytes_read += len(data)
         return data
+
+    def wait_readable(self, timeout_s):
+        """Block up to ``timeout_s`` seconds until bytes are waiting; False if the port is
+        closed or nothing arrived.
+
+        True also when the device has failed (a pulled cable makes the descriptor readable),
+        so that the next :meth:`read` reports the failure and closes the port. A port object
+        without a descriptor (a test double) is always reported readable.
+        """
+        ser = self._ser
+        if ser is None:
+            return False
+        fileno = getattr(ser, 'fileno', None)
+        if fileno is None:
+            return True
+        try:
+            readable, _, _ = select.select([fileno()], [], [], timeout_s)
+        except (serial.SerialException, OSError, ValueError, TypeError):
+            return True     # read() reports it
+        return bool(readable)
 
     def write(self, data):
         """Write all of ``data``; return True on success, False (port closed) on error.

@@ -6,7 +6,7 @@ body -> earth matrix). Its MARG earth frame has z up (a resting accelerometer re
 along the horizontal component of the magnetic field, which is the lab frame the MEKF defines at
 start-up. The paper quaternion ``q`` (scalar first, ``A(q)`` lab -> body) and the Hamilton
 quaternion of the active body -> lab rotation ``A(q)^T`` are the same four numbers
-(``attitude_control.quaternion.to_xyzw``), so the conversion is the identity on the numbers;
+(``testbed_common.quaternion.to_xyzw``), so the conversion is the identity on the numbers;
 :func:`paper_from_ahrs` / :func:`ahrs_from_paper` make that explicit (and fix the sign, w >= 0)
 and the tests check it against scipy and ``ahrs``' own DCM.
 
@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from attitude_control import quaternion as qa
+from testbed_common import quaternion as qa
 from attitude_control.estimation.triad import triad
 
 

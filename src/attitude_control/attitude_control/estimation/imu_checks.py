@@ -4,7 +4,7 @@ A sample of ``imu/data_raw`` (gyro rad/s, specific force m/s^2) or ``imu/mag`` (
 finite, beyond its physical bound, or stamped before the last accepted one of its topic or more
 than ``stamp_jump_max_s`` after it, is rejected: the filter never sees it, so its state is
 exactly what it would be had the sample never been sent. The checks are those of
-:mod:`attitude_control.input_checks` (``check_bound``, ``check_stamp``); the rejections are
+:mod:`attitude_control.plausibility` (``check_bound``, ``check_stamp``); the rejections are
 counted per topic and cause (:data:`COUNTER_KEYS`, a fixed set declared up front) and the last
 one is kept for the diagnostics.
 
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-from attitude_control.input_checks import check_bound, check_stamp, InputError
+from attitude_control.plausibility import check_bound, check_stamp, InputError
 
 IMU_RAW, IMU_MAG = 'imu/data_raw', 'imu/mag'
 TOPICS = (IMU_RAW, IMU_MAG)
@@ -90,7 +90,8 @@ class Rejection:
 
 class Verdict(NamedTuple):
     """What a check decided: ``rejection`` (None: accepted) and ``reanchored`` (None,
-    'forward' or 'back': this accepted sample started a new time base)."""
+    'forward' or 'back': this accepted sample started a new time base).
+    """
 
     rejection: Rejection = None
     reanchored: str = None
@@ -102,7 +103,8 @@ class Verdict(NamedTuple):
 
 class StampGate:
     """The stamp check of one topic: :func:`check_stamp` against the last accepted stamp,
-    with re-anchoring after :data:`RESYNC_SAMPLES` consistent rejected stamps."""
+    with re-anchoring after :data:`RESYNC_SAMPLES` consistent rejected stamps.
+    """
 
     def __init__(self, topic, jump_max_s, resync_samples=RESYNC_SAMPLES):
         self.topic = topic
@@ -114,7 +116,8 @@ class StampGate:
     def check(self, stamp_s):
         """Raise InputError for a stamp that must be rejected (it then counts towards a
         re-anchoring); return None or 'forward'/'back' for an accepted one. Nothing is
-        committed: :meth:`commit` does that once the whole sample passed."""
+        committed: :meth:`commit` does that once the whole sample passed.
+        """
         try:
             check_stamp(stamp_s, self.last_s, self.topic, self.jump_max_s)
             return None

@@ -58,7 +58,7 @@ import math
 
 import numpy as np
 
-from attitude_control import quaternion as qa
+from testbed_common import quaternion as qa
 from attitude_control.estimation.triad import triad
 
 DEG = math.pi / 180.0
@@ -72,7 +72,7 @@ REJECTION_KEYS = ('gyro_nonfinite', 'gyro_range',
 
 @dataclass
 class MekfParams:
-    """Tuning of :class:`MEKF`; defaults follow the GY-80 datasheets (NOTES.md s.2)."""
+    """Tuning of :class:`MEKF`; defaults follow the GY-80 datasheets (docs/estimation.md)."""
 
     # Gyro (L3G4200D): noise density 0.03 dps/sqrt(Hz); bias random walk (drift) density.
     gyro_noise_density_rad_s_sqrtHz: float = 0.03 * DEG

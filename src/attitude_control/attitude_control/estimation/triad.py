@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from attitude_control import quaternion as qa
+from testbed_common import quaternion as qa
 
 MIN_SIN_ANGLE = 0.05  # |sin| of the angle between the two vectors below which TRIAD is refused
 

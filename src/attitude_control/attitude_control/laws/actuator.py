@@ -1,7 +1,7 @@
 """Motor-model inversion: the body torque a law wants -> armature voltage (corrected Eq. 35).
 
 The wheel torque is ``u = -T_body`` (erratum E9: Eq. 33 defines u as the torque on the *wheel*).
-With ``u = c_e e_a - c_d Omega`` (L_a = 0, DERIVATION.md section 2)::
+With ``u = c_e e_a - c_d Omega`` (L_a = 0; docs/model.md, section Motor dynamics)::
 
     e_a = (T_m / (K_G J_w)) [ (J_w / T_m) Omega - T_body ]
 
@@ -11,6 +11,8 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+
+from .sliding_law import clip, motor_voltage
 
 
 @dataclass(frozen=True)
@@ -32,41 +34,27 @@ class ActuatorModel:
     damping: str = 'relative'
 
     @cached_property
-    def _coefficients(self):
+    def coefficients(self):
+        """(T_m / (K_G J_w) in V/(N m), J_w / T_m in N m s/rad), each a 3-tuple of floats."""
         J_w = np.asarray(self.J_w, dtype=float)
         T_m = np.asarray(self.T_m, dtype=float)
-        return T_m / (np.asarray(self.K_G, dtype=float) * J_w), J_w / T_m
-
-    @cached_property
-    def _coefficient_floats(self):
-        volts_per_Nm, c_d = self._coefficients
-        return (np.broadcast_to(volts_per_Nm, 3).tolist(), np.broadcast_to(c_d, 3).tolist(),
-                float(self.e_max), self.damping == 'absolute')
-
-    def voltage_floats(self, T_body, Omega, omega):
-        """:meth:`voltage` on 3-tuples of Python floats; returns a 3-tuple."""
-        (k0, k1, k2), (c0, c1, c2), _, absolute = self._coefficient_floats
-        W0, W1, W2 = Omega
-        if absolute:
-            W0, W1, W2 = W0 + omega[0], W1 + omega[1], W2 + omega[2]
-        return (k0 * (c0 * W0 - T_body[0]), k1 * (c1 * W1 - T_body[1]),
-                k2 * (c2 * W2 - T_body[2]))
-
-    def clip_floats(self, e_a):
-        """:meth:`clip` of a 3-tuple of floats: (clipped tuple, tuple of bools)."""
-        e_max = self._coefficient_floats[2]
-        lo = -e_max
-        c = (min(max(e_a[0], lo), e_max), min(max(e_a[1], lo), e_max),
-             min(max(e_a[2], lo), e_max))
-        return c, (c[0] != e_a[0], c[1] != e_a[1], c[2] != e_a[2])
+        volts_per_Nm = T_m / (np.asarray(self.K_G, dtype=float) * J_w)
+        return (tuple(np.broadcast_to(volts_per_Nm, 3).tolist()),
+                tuple(np.broadcast_to(J_w / T_m, 3).tolist()))
 
     def voltage(self, T_body, Omega, omega):
-        """Unclipped voltages (V) that make the wheels apply T_body (N m) to the body."""
-        volts_per_Nm, c_d = self._coefficients
-        W = Omega + omega if self.damping == 'absolute' else Omega
-        return volts_per_Nm * (c_d * W - T_body)
+        """Unclipped voltages (V) that make the wheels apply T_body (N m) to the body
+        (:func:`.sliding_law.motor_voltage`).
+        """
+        volts_per_Nm, c_d = self.coefficients
+        return np.array(motor_voltage(_floats(T_body), _floats(Omega), _floats(omega),
+                                      volts_per_Nm, c_d, self.damping == 'absolute'))
 
     def clip(self, e_a):
-        """(clipped voltages, boolean mask of the clipped channels)."""
-        clipped = np.minimum(np.maximum(e_a, -self.e_max), self.e_max)
-        return clipped, clipped != e_a
+        """(clipped voltages, boolean mask of the clipped channels) (:func:`.sliding_law.clip`)."""
+        clipped, saturated = clip(_floats(e_a), float(self.e_max))
+        return np.array(clipped), np.array(saturated)
+
+
+def _floats(v):
+    return tuple(np.asarray(v, dtype=float).tolist())

@@ -1,4 +1,6 @@
-"""Inertia and disturbance adaptation (corrected Eqs. 36-40, DERIVATION.md section 6).
+"""Inertia and disturbance adaptation (corrected Eqs. 36-40).
+
+docs/model.md, section Adaptation law.
 
 Parameters ``a = [J11, J12, J13, J22, J23, J33]`` of the total inertia J. ``Y_r(v)`` is defined by
 ``J v = Y_r(v) a`` (the paper's Y matrix layout). With the law of :mod:`.sliding_mode`::
@@ -10,15 +12,17 @@ and the update laws (errata E12, E15: the printed signs are wrong)::
 
     a_hat_dot = +Gamma Y^T s,        tau_hat_dot = +Gamma1 s
 
-integrated with forward Euler at the controller rate. Safeguards (section 6): freeze while any
-voltage is clipped, update only in the sliding phase (max |s_i| <= s_gate), and project
-diag(J_hat_b) onto >= min_diag_fraction of its initial guess.
+integrated with forward Euler at the controller rate. Safeguards (docs/model.md, sections
+Safeguards and Projection): freeze while any voltage is clipped, update only in the sliding phase
+(max |s_i| <= s_gate), and project diag(J_hat_b) onto >= min_diag_fraction of its initial guess.
 """
 from dataclasses import dataclass
 
 import math
 
 import numpy as np
+
+from . import sliding_law as law
 
 
 #: Index of each J entry in a = [J11, J12, J13, J22, J23, J33].
@@ -31,8 +35,10 @@ def inertia_to_params(J):
 
 
 def params_to_inertia(a):
-    """Symmetric 3x3 J of a = [J11, J12, J13, J22, J23, J33]."""
-    return np.array([[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]])
+    """Symmetric 3x3 J of a = [J11, J12, J13, J22, J23, J33]
+    (:func:`.sliding_law.params_to_inertia`).
+    """
+    return np.array(law.params_to_inertia(a))
 
 
 def regressor_r(v):
@@ -44,23 +50,15 @@ def regressor_r(v):
 
 
 def _floats(v):
-    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
+    return tuple(np.asarray(v, dtype=float).tolist())
 
 
 def regressor(omega, omega_dot_eq):
-    """Y = -[omega x] Y_r(omega) - Y_r(omega_dot_eq), so that Y a_tilde =
-    (J_tilde omega) x omega - J_tilde omega_dot_eq.
-
-    Written out element by element (one array instead of five per control period); the tests
-    check it against the matrix definition.
+    """Y (3x6) = -[omega x] Y_r(omega) - Y_r(omega_dot_eq), so that Y a_tilde =
+    (J_tilde omega) x omega - J_tilde omega_dot_eq (:func:`.sliding_law.regressor`, the form
+    the law uses; the tests check it against the matrix definition).
     """
-    w1, w2, w3 = _floats(omega)
-    a1, a2, a3 = _floats(omega_dot_eq)
-    # rows of [w x] Y_r(w): -w3 r2 + w2 r3, w3 r1 - w1 r3, -w2 r1 + w1 r2 (r_i rows of Y_r(w))
-    return np.array([
-        [-a1, w3 * w1 - a2, -w2 * w1 - a3, w3 * w2, w3 * w3 - w2 * w2, -w2 * w3],
-        [-w3 * w1, -w3 * w2 - a1, w1 * w1 - w3 * w3, -a2, w1 * w2 - a3, w1 * w3],
-        [w2 * w1, w2 * w2 - w1 * w1, w2 * w3 - a1, -w1 * w2, -w1 * w3 - a2, -a3]])
+    return np.array(law.regressor(_floats(omega), _floats(omega_dot_eq)))
 
 
 @dataclass(frozen=True)
@@ -95,7 +93,8 @@ class AdaptationParams:
 
 def params_in_set(a, J_w, J_max):
     """:func:`inertia_in_set` of the inertia with parameters ``a`` = [J11, J12, J13, J22, J23,
-    J33] (symmetric by construction; the hot path: six floats, no matrix)."""
+    J33] (symmetric by construction; the hot path: six floats, no matrix).
+    """
     j11, j12, j13, j22, j23, j33 = a
     if not max(j11, j22, j33) <= J_max:
         return False
@@ -108,7 +107,8 @@ def inertia_in_set(J, J_w, J_max):
     """True if J (3x3) is symmetric, J - diag(J_w) is positive definite (Sylvester's criterion
     on the leading minors) and every diagonal element of J is at most J_max (kg m^2), all
     finite. Positive definite with a bounded diagonal bounds every element
-    (|J_ij| <= sqrt(J_ii J_jj))."""
+    (|J_ij| <= sqrt(J_ii J_jj)).
+    """
     (a, b, c), (d, e, f), (g, h, i) = J.tolist()
     if not (b == d and c == g and f == h) or not max(a, e, i) <= J_max:
         return False
@@ -120,7 +120,13 @@ def inertia_in_set(J, J_w, J_max):
 
 
 class Estimators:
-    """State of J_hat and tau_hat with the update law and its safeguards."""
+    """State of J_hat and tau_hat with the update law and its safeguards.
+
+    The state, all public: ``a_hat`` (6,) and ``J_hat`` (3x3, kg m^2, kept in step), ``tau_hat``
+    (3,) N m, ``Y_prev`` (the previous period's regressor, 3x6, or None; used by
+    ``decorrelated_regressor``) and ``updates_refused`` (:meth:`keep_in_set`). The arithmetic
+    of one update is :func:`.sliding_law.estimator_step`, the law's own.
+    """
 
     J_hat: np.ndarray  #: current total-inertia estimate, 3x3 kg m^2 (kept in step with a_hat)
 
@@ -132,16 +138,14 @@ class Estimators:
         self.tau0 = np.asarray(tau_hat0, dtype=float)
         self.adapt_inertia = adapt_inertia
         self.adapt_disturbance = adapt_disturbance
-        # diag(J_hat_b) = a[0, 3, 5] - J_w >= fraction * (initial guess of the same)
-        self.diag_floor = params.min_diag_fraction * (self.a0[[0, 3, 5]] - self.J_w)
-        self._gains_of = None
+        self._config_of = None
         self.updates_refused = 0        # updates that would have left the set (keep_in_set)
         self._J_w_list = self.J_w.tolist()
         self.reset()
 
     def reset(self):
         """Back to the initial guesses."""
-        self._Y_prev = None
+        self.Y_prev = None
         self.a_hat = self.a0.copy()
         self.tau_hat = self.tau0.copy()
         self.J_hat = params_to_inertia(self.a_hat)
@@ -153,13 +157,17 @@ class Estimators:
         on a non-physical inertia. An indefinite J_hat_b is projected onto the positive
         definite matrices (the nearest one in the Frobenius norm, its eigenvalues at least a
         numerical margin of 1e-6 of the initial guess's mean diagonal: the smallest change
-        that makes it physical); an update that breaks the upper bound is undone."""
+        that makes it physical); an update that breaks the upper bound is undone.
+        """
         J = self.J_hat
         if J is J_before or params_in_set(self.a_hat.tolist(), self._J_w_list,
                                           self.params.J_hat_max):
             return
         self.updates_refused += 1
         Jb = J - np.diag(self.J_w)
+        if not np.all(np.isfinite(Jb)):        # (a non-finite measurement): undone
+            self.a_hat, self.J_hat = a_before, J_before
+            return
         w, V = np.linalg.eigh(0.5 * (Jb + Jb.T))
         floor = 1e-6 * float(np.mean(self.a0[[0, 3, 5]] - self.J_w))
         if floor > 0.0 and np.all(np.isfinite(w)):
@@ -172,55 +180,70 @@ class Estimators:
                     return
         self.a_hat, self.J_hat = a_before, J_before
 
+    @property
+    def diag_floor(self):
+        """The projection floor of diag(J_hat_b) = a[0, 3, 5] - J_w: min_diag_fraction times
+        the initial guess of the same, kg m^2.
+        """
+        return self.params.min_diag_fraction * (self.a0[[0, 3, 5]] - self.J_w)
+
+    def config(self):
+        """The ``estimator`` tuple of :func:`.sliding_law.estimator_step` (taken again when
+        ``params`` is replaced).
+        """
+        p = self.params
+        if self._config_of is not p:
+            self._config = (
+                bool(self.adapt_inertia), bool(self.adapt_disturbance),
+                bool(p.decorrelated_regressor), bool(p.freeze_on_saturation), float(p.s_gate),
+                tuple(np.broadcast_to(np.asarray(p.Gamma, dtype=float), 6).tolist()),
+                tuple(np.broadcast_to(np.asarray(p.Gamma1, dtype=float), 3).tolist()),
+                _floats(self.J_w), _floats(self.diag_floor))
+            self._config_of = p
+        return self._config
+
     def gate_open(self, s, saturated):
         """True when the safeguards allow an update this step."""
         p = self.params
-        if p.freeze_on_saturation and saturated.any():
-            return False
-        return max(abs(s[0]), abs(s[1]), abs(s[2])) <= p.s_gate
+        return law.adaptation_gate(_floats(s), bool(np.any(saturated)),
+                                   p.freeze_on_saturation, p.s_gate)
 
     def update(self, dt, s, Y, saturated):
         """One forward-Euler step of the update laws; returns True if it was applied."""
         return self.update_checked(dt, s, Y, bool(np.any(saturated)))
 
-    def _gains(self):
-        """Gamma, Gamma1, J_w and the projection floor as float lists (taken again if
-        ``params`` is replaced)."""
-        p = self.params
-        if self._gains_of is not p:
-            self._gain_lists = (np.broadcast_to(np.asarray(p.Gamma, dtype=float), 6).tolist(),
-                                np.broadcast_to(np.asarray(p.Gamma1, dtype=float), 3).tolist(),
-                                self.J_w.tolist(), self.diag_floor.tolist())
-            self._gains_of = p
-        return self._gain_lists
-
     def update_checked(self, dt, s, Y, any_saturated):
-        """:meth:`update` with whether any voltage was clipped given as one bool (the control
-        law's hot path). The vector arithmetic runs on Python floats, Y^T s stays numpy's
-        (BLAS): the same numbers bit for bit."""
-        p = self.params
-        if p.decorrelated_regressor:
-            Y, self._Y_prev = self._Y_prev, Y
-            if Y is None:
-                return False
-        if p.freeze_on_saturation and any_saturated:
-            return False
-        s0, s1, s2 = _floats(s)
-        if not max(abs(s0), abs(s1), abs(s2)) <= p.s_gate:
-            return False
-        Gamma, Gamma1, J_w, floor = self._gains()
+        """:meth:`update` with whether any voltage was clipped given as one bool: s (3,) rad/s,
+        Y (3x6) this period's regressor, dt s.
+        """
+        Y = np.asarray(Y, dtype=float)
+        Y_prev = self.Y_prev
+        updated, a_hat, tau_hat = law.estimator_step(
+            _floats(self.a_hat), _floats(self.tau_hat), _rows(Y),
+            law.ZERO_Y if Y_prev is None else _rows(Y_prev), Y_prev is not None, _floats(s),
+            bool(any_saturated), self.config(), float(dt))
+        if self.params.decorrelated_regressor:
+            self.Y_prev = Y
+        if updated:
+            self.apply_update(np.array(a_hat), params_to_inertia(a_hat), np.array(tau_hat))
+        return updated
+
+    def apply_update(self, a_hat, J_hat, tau_hat):
+        """Take the estimates of an update that was applied: a_hat (6,) and J_hat (3x3, the same
+        inertia) if the inertia is adapted, tau_hat (3,) N m if the disturbance is.
+        """
         if self.adapt_inertia:
-            a = self.a_hat.tolist()
-            y = (Y.T @ s).tolist()
-            a = [a[j] + dt * Gamma[j] * y[j] for j in range(6)]      # a_hat + dt Gamma Y^T s
-            # projection of diag(J_hat_b) = a[0, 3, 5] - J_w
-            a[0] = max(a[0] - J_w[0], floor[0]) + J_w[0]
-            a[3] = max(a[3] - J_w[1], floor[1]) + J_w[1]
-            a[5] = max(a[5] - J_w[2], floor[2]) + J_w[2]
-            self.a_hat = np.array(a)
-            self.J_hat = params_to_inertia(a)
+            self.a_hat, self.J_hat = a_hat, J_hat
         if self.adapt_disturbance:
-            t0, t1, t2 = self.tau_hat.tolist()
-            self.tau_hat = np.array([t0 + dt * Gamma1[0] * s0, t1 + dt * Gamma1[1] * s1,
-                                     t2 + dt * Gamma1[2] * s2])
-        return True
+            self.tau_hat = tau_hat
+
+    def take_over(self, other):
+        """Continue from the state of ``other`` (estimates, regressor memory, refusal count):
+        a law rebuilt from new parameters keeps what the old one learned.
+        """
+        self.a_hat, self.J_hat, self.tau_hat = other.a_hat, other.J_hat, other.tau_hat
+        self.Y_prev, self.updates_refused = other.Y_prev, other.updates_refused
+
+
+def _rows(M):
+    return tuple(tuple(row) for row in M.tolist())

@@ -14,7 +14,8 @@ import numpy as np
 @dataclass
 class Measurement:
     """Measured state: attitude q (paper quaternion), body rate omega (rad/s, body axes) and
-    wheel speeds Omega (rad/s, relative to the body, about body x, y, z)."""
+    wheel speeds Omega (rad/s, relative to the body, about body x, y, z).
+    """
 
     q: np.ndarray
     omega: np.ndarray
@@ -22,7 +23,7 @@ class Measurement:
 
 
 @dataclass
-class Telemetry:
+class LawTelemetry:
     """What a law reports besides its voltages.
 
     Attributes:
@@ -52,7 +53,7 @@ class ControlOutput:
     """Voltages (V, after the limit) and telemetry."""
 
     e_a: np.ndarray
-    telemetry: Telemetry
+    telemetry: LawTelemetry
 
 
 class AttitudeController(Protocol):

@@ -1,5 +1,6 @@
 """Build a control law by name from a validated
-:class:`~attitude_control.params.ControllerConfig`."""
+:class:`~attitude_control.controller_config.ControllerConfig`.
+"""
 from .pd import QuaternionPDController
 from .sliding_mode import SlidingModeController
 

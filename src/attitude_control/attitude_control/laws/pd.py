@@ -15,15 +15,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import ControlOutput, Telemetry
-from .. import quaternion as Q
+from .base import ControlOutput, LawTelemetry
+from testbed_common import quaternion as Q
 from ..error_kinematics import tracking_error
 
 
 @dataclass(frozen=True)
 class PDGains:
     """K_p (N m per unit quaternion error, ~ N m / (rad/2)) and K_d (N m s/rad) diagonals, and
-    lambda (1/s) used only to report s = d_omega + lambda sigma eps for comparison."""
+    lambda (1/s) used only to report s = d_omega + lambda sigma eps for comparison.
+    """
 
     K_p: np.ndarray
     K_d: np.ndarray
@@ -57,7 +58,7 @@ class QuaternionPDController:
         T_body = (-Q.cross(H_hat, omega) + J_hat_b @ err.omega_dot_ff - self._Kp * eps
                   - self._Kd * err.d_omega)
         e_a, saturated = self.actuator.clip(self.actuator.voltage(T_body, Omega, omega))
-        tele = Telemetry(s=err.s, dq=err.dq, error_angle_rad=Q.error_angle(err.dq),
-                         T_body=T_body, J_hat=self.J_hat0, tau_hat=np.zeros(3),
-                         saturated=saturated)
+        tele = LawTelemetry(s=err.s, dq=err.dq, error_angle_rad=Q.error_angle(err.dq),
+                            T_body=T_body, J_hat=self.J_hat0, tau_hat=np.zeros(3),
+                            saturated=saturated)
         return ControlOutput(e_a, tele)

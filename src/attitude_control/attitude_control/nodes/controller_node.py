@@ -1,7 +1,7 @@
 """Controller node: imu/data + wheels/state in, wheels/voltage_cmd out (docs/interfaces.md).
 
-Thin wiring of :class:`attitude_control.runtime.ControllerRuntime` (supervisor, law,
-trajectory). Parameters: :data:`attitude_control.controller_params.SCHEMA` (declared with
+Thin wiring of :class:`attitude_control.controller_runtime.ControllerRuntime` (supervisor, law,
+trajectory). Parameters: :data:`attitude_control.controller_schema.SCHEMA` (declared with
 descriptors; parameter files and overrides checked at start, naming file, key and rule; the
 effective values logged; run-time changes of the settable ones checked and applied at the next
 control period, all parameters of one request together; read-only ones refused).
@@ -46,18 +46,19 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from testbed_common.nodes.parameters import NodeParameters
 
-from attitude_control import cdr_fields
-from attitude_control.controller_inputs import ControllerInputs
-from attitude_control.controller_params import (bounds_of, build_runtime, run_time_change,
+from testbed_common.cdr import fields as cdr_fields
+from attitude_control.input_handling import ControllerInputs
+from attitude_control.controller_schema import (bounds_of, build_runtime, run_time_change,
                                                 runtime_config, SCHEMA)
-from attitude_control.input_checks import CAUSES
+from attitude_control.plausibility import CAUSES
 from attitude_control.laws import make_controller
-from attitude_control.runtime import finite_or_zero, TOPICS
-from attitude_control.validation import ConfigError
-from . import conversions as conv
-from . import topics
-from .executor import fire_on_time
-from .runner import run_node, set_realtime_priority
+from attitude_control.controller_runtime import finite_or_zero, TOPICS
+from testbed_common.validation import ConfigError
+from . import controller_messages as conv
+from testbed_common.nodes import diagnostics as diag
+from testbed_common.nodes import topics
+from testbed_common.nodes.executor import fire_on_time
+from testbed_common.nodes.runner import run_node, set_realtime_priority
 
 
 #: Lockstep start: the plant re-sends its t0 state (every 0.5 s) until a command arrives. A
@@ -103,7 +104,7 @@ class ControllerNode(Node):
                                              else topics.COMMAND_QOS)
         self.out = conv.Outgoing()          # the per-period messages, serialized
         # Telemetry publishers without rclpy's default QoS-event handlers: each handler is one
-        # more entity the executor re-adds to its wait set on every callback (~10 us each).
+        # more entity the executor re-adds to its wait set on every callback.
         q = topics.LOCKSTEP_QOS if keep_all else topics.TELEMETRY_QOS
 
         def pub(msg_type, topic, qos=q):
@@ -170,7 +171,8 @@ class ControllerNode(Node):
         """A run-time change (each value within its own rule): check the combination, build
         what it changes and put it in place for the next control period and the next input;
         '' or the refusal. (Parameter services run between steps on the node's one thread,
-        so a request's parameters take effect together, never inside a step.)"""
+        so a request's parameters take effect together, never inside a step.)
+        """
         try:
             values, cfg = run_time_change(self.params.values, changes, self.e_max_at_start)
         except ConfigError as exc:
@@ -194,8 +196,9 @@ class ControllerNode(Node):
     # --- time -------------------------------------------------------------------------
     def control_now(self):
         """Now on the control clock, s: the simulated time, or the steady clock (CLOCK_MONOTONIC,
-        the clock of the steady timers; read with time.monotonic, 0.1 us against rclpy's 3.5 us
-        per call, which every input pays under an input flood)."""
+        the clock of the steady timers; read with time.monotonic, far cheaper than rclpy's clock
+        call, which every input pays under an input flood).
+        """
         if self.sim:
             return self.get_clock().now().nanoseconds * 1e-9
         return time.monotonic()
@@ -326,7 +329,8 @@ class ControllerNode(Node):
         """keep_all_outputs (lockstep): before the first step, every reader the graph lists on
         the command and telemetry topics is matched to this node's writer, or a volatile writer
         would never send it the first period. A reader that cannot match (incompatible QoS) is
-        waited for at most ``MATCH_WAIT_S``, then named in a warning."""
+        waited for at most ``MATCH_WAIT_S``, then named in a warning.
+        """
         if not self.keep_all:
             return True
         unmatched = [p.topic_name for p in self.per_period_pubs
@@ -349,7 +353,8 @@ class ControllerNode(Node):
     def _sim_stall(self):
         """With use_sim_time: why the plant or /clock counts as stopped, '' if it does not: no
         accepted input for ``steady_timeout_s`` on the steady clock, or, while armed, no new
-        /clock time for as long."""
+        /clock time for as long.
+        """
         now = time.monotonic()
         ros_t = self.get_clock().now().nanoseconds
         if self._clock_seen[0] != ros_t or not self.runtime.armed:
@@ -367,7 +372,8 @@ class ControllerNode(Node):
     def on_watch(self):
         """10 Hz, steady clock: the one-writer rule, and with use_sim_time the inputs and
         /clock on the steady clock (the simulated clock stops with the plant); /diagnostics
-        every 10th time (1 Hz)."""
+        every 10th time (1 Hz).
+        """
         self._watch_ticks += 1
         if self._watch_ticks % int(WATCH_RATE_HZ) == 0:
             self.publish_diagnostics()
@@ -395,14 +401,15 @@ class ControllerNode(Node):
     def control_step(self, t, stepped=True):
         """One period: step the runtime, publish command, reference and telemetry.
         ``stepped`` False: an extra step out of the period's rhythm, to send 0 V at once on a
-        fault (it does not count as the simulated period's step)."""
+        fault (it does not count as the simulated period's step).
+        """
         if stepped:
             self.inputs.ticked(t)
         r = self.runtime.step(t)
         stamp = int(round(t * 1e9)) if self.sim else self.get_clock().now().nanoseconds
         self.publish_command(finite_or_zero(r.e_a))
         if self.runtime.ticks % self.telemetry_decimation == 1 % self.telemetry_decimation:
-            # (each message is built only when someone listens: ~25 us saved per topic)
+            # (each message is built only when someone listens)
             t_traj = t - self.runtime.t_traj0          # (set by the step: 0.0 is a time)
             send = self._send
             if self.pub_ref.get_subscription_count():
@@ -436,11 +443,12 @@ class ControllerNode(Node):
         """The controller's DiagnosticStatus: a fixed key set (counters by topic and cause,
         with ``r`` None: /diagnostics), a few hundred bytes whatever the inputs were. With a
         step result ``r`` (controller/status, 10 Hz): the state and the step's figures only,
-        the counters being /diagnostics' (1 Hz): it is built inside the control period."""
+        the counters being /diagnostics' (1 Hz): it is built inside the control period.
+        """
         rt = self.runtime
         state = rt.state_name()
-        level = {'armed': conv.OK, 'disarmed': conv.WARN, 'waiting_for_inputs': conv.WARN}.get(
-            state, conv.ERROR)
+        level = {'armed': diag.OK, 'disarmed': diag.WARN, 'waiting_for_inputs': diag.WARN}.get(
+            state, diag.ERROR)
         values = {'mode': self.cfg.type, 'trajectory': type(rt.trajectory).__name__,
                   'state': state, 'armed': rt.armed,
                   'estop': 'latched' if rt.estop else 'clear', 'fault': rt.fault or 'none',
@@ -450,7 +458,7 @@ class ControllerNode(Node):
             values.update(saturated=bool(r.saturated.any()), adapting=r.adapting,
                           error_angle_deg=f'{math.degrees(r.error_angle_rad):.4f}')
             message = state if not rt.fault else f'{state}: {rt.fault}'
-            return conv.status('attitude_controller', level, message, values)
+            return diag.status('attitude_controller', level, message, values=values)
         values.update(rt.counters)
         est = getattr(rt.law, 'estimators', None)
         values['J_hat_updates_refused'] = est.updates_refused if est is not None else 0
@@ -458,13 +466,13 @@ class ControllerNode(Node):
             for cause in CAUSES:
                 values[f'rejected {topic} {cause}'] = rt.rejected[(topic, cause)]
         message = state if not rt.fault else f'{state}: {rt.fault}'
-        return conv.status('attitude_controller', level, message, values)
+        return diag.status('attitude_controller', level, message, values=values)
 
     def publish_diagnostics(self):
         stamp = self.get_clock().now().to_msg()
         status = self._status()
         status.values.append(KeyValue(key='scheduling', value=self.scheduling))
-        self.pub_diag.publish(conv.diagnostic_array(stamp, [status]))
+        self.pub_diag.publish(diag.array([status], stamp=stamp))
 
     def shutdown(self, ack_timeout_s=0.5):
         """0 V on wheels/voltage_cmd before leaving, acknowledged by the reliable readers.

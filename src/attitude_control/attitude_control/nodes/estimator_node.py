@@ -31,7 +31,8 @@ Timing: the filter runs on the header stamps. A magnetometer message is applied 
 it waits until an IMU message with a later or equal stamp arrives, the filter propagates to the
 magnetometer stamp (gyro held), applies it, then propagates to the IMU stamp.
 
-Parameters: :data:`attitude_control.estimation.parameters.SCHEMA` (units, ranges, defaults),
+Parameters: :data:`attitude_control.estimation.estimator_schema.SCHEMA` (units, ranges,
+defaults; they build an :class:`~attitude_control.estimation.estimator_schema.EstimatorConfig`),
 declared by testbed_common's NodeParameters: the parameter files and ``-p`` overrides are
 checked before the node starts (a bad file refuses the start naming file, key and rule, exit
 code 2), the effective values are logged with their sources; all are read-only.
@@ -51,14 +52,13 @@ from sensor_msgs.msg import Imu, MagneticField
 
 from testbed_common.nodes.parameters import NodeParameters
 
-from attitude_control import quaternion as qa
+from testbed_common import quaternion as qa
 from attitude_control.estimation import imu_checks
 from attitude_control.estimation.mekf import MEKF, REJECTION_KEYS
-from attitude_control.estimation.parameters import (gyro_variance, imu_limits, mekf_params,
-                                                    SCHEMA)
-from . import conversions as conv
-from . import topics
-from .runner import run_node
+from attitude_control.estimation.estimator_schema import estimator_config, SCHEMA
+from testbed_common.nodes import diagnostics as diag
+from testbed_common.nodes import topics
+from testbed_common.nodes.runner import run_node
 
 DEG = math.pi / 180.0
 
@@ -76,18 +76,18 @@ class EstimatorNode(Node):
         super().__init__('estimator', **kwargs)
         overrides = {p.name: p.value for p in kwargs.get('parameter_overrides', [])}
         self.parameters = NodeParameters(self, SCHEMA, overrides=overrides)  # all read-only
-        g = self.parameters.values
-        self.frame_id = g['frame_id']
-        self.params = mekf_params(g)
+        cfg = self.cfg = estimator_config(self.parameters.values)
+        self.frame_id = cfg.frame_id
+        self.params = cfg.mekf
         self.filter = MEKF(self.params)
-        self.checks = imu_checks.ImuInputChecks(imu_limits(g))
+        self.checks = imu_checks.ImuInputChecks(cfg.limits)
         self._rejected_at_last_diag = 0
-        self.gyro_var = gyro_variance(g)
-        self.input_timeout_s = g['input_timeout_s']
+        self.gyro_var = cfg.gyro_variance_rad2_s2
+        self.input_timeout_s = cfg.input_timeout_s
         self.pending_mag = []          # (stamp_s, (x, y, z)) waiting for a later IMU stamp
         self.counts = dict(imu_received=0, mag_received=0, published=0, mag_queue_overflow=0)
         self.last_input_wall = None
-        keep_all = g['keep_all_outputs']
+        keep_all = cfg.keep_all_outputs
         self.pub = self.create_publisher(Imu, 'imu/data', topics.LOCKSTEP_QOS if keep_all
                                          else qos_profile_sensor_data)
         self._send = topics.publish_held if keep_all else topics.publish_now
@@ -97,7 +97,7 @@ class EstimatorNode(Node):
         # the steady clock: with use_sim_time the simulated clock stops with the plant, and the
         # diagnostics must not; a change of level goes out within 0.1 s
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(g['diagnostics_period_s'], self.publish_diagnostics, clock=steady)
+        self.create_timer(cfg.diagnostics_period_s, self.publish_diagnostics, clock=steady)
         self.create_timer(0.1, self._publish_on_change, clock=steady)
         self._last_level = None
         self.parameters.log_effective()
@@ -155,7 +155,8 @@ class EstimatorNode(Node):
 
     def _restart_filter(self, t):
         """imu/data_raw time went back for good (a restarted source): a fresh filter (the
-        counters carry on), re-initialised by TRIAD from the next accel + mag pair."""
+        counters carry on), re-initialised by TRIAD from the next accel + mag pair.
+        """
         counters = self.filter.counters
         self.filter = MEKF(self.params)
         self.filter.counters.update(counters)
@@ -214,25 +215,27 @@ class EstimatorNode(Node):
         vals.update(self.counts)
         now = self.get_clock().now()
         if checks.rejected_total != self._rejected_at_last_diag:
-            level, message = conv.ERROR, (f'rejected {last.topic} ({last.cause}): '
+            level, message = diag.ERROR, (f'rejected {last.topic} ({last.cause}): '
                                           f'{last.reason}')
         elif self.last_input_wall is None:
-            level, message = conv.STALE, 'waiting for imu/data_raw'
+            level, message = diag.STALE, 'waiting for imu/data_raw'
         elif (now - self.last_input_wall).nanoseconds * 1e-9 > self.input_timeout_s:
-            level, message = conv.ERROR, 'no imu/data_raw'
+            level, message = diag.ERROR, 'no imu/data_raw'
         elif not f.valid:
-            level, message = conv.WARN, 'initialising (waiting for valid accel + mag)'
+            level, message = diag.WARN, 'initialising (waiting for valid accel + mag)'
         elif f.consecutive_rejections['mag'] > 100:
-            level, message = conv.WARN, 'magnetometer rejected (disturbed field?)'
+            level, message = diag.WARN, 'magnetometer rejected (disturbed field?)'
         elif f.consecutive_rejections['accel'] > 100:
-            level, message = conv.WARN, 'accelerometer rejected (dynamic acceleration?)'
+            level, message = diag.WARN, 'accelerometer rejected (dynamic acceleration?)'
         else:
-            level, message = conv.OK, 'tracking'
-        return conv.status('estimator: attitude MEKF', level, message, vals, hardware_id='gy80')
+            level, message = diag.OK, 'tracking'
+        return diag.status('estimator: attitude MEKF', level, message, hardware_id='gy80',
+                           values=vals)
 
     def _publish_on_change(self):
         """10 Hz: publish at once when the level changed (the rejection window of
-        :meth:`publish_diagnostics` is not restarted by this)."""
+        :meth:`publish_diagnostics` is not restarted by this).
+        """
         status = self.diagnostic_status()
         if status.level != self._last_level:
             self._publish(status)
@@ -245,8 +248,7 @@ class EstimatorNode(Node):
 
     def _publish(self, status):
         self._last_level = status.level
-        self.pub_diag.publish(conv.diagnostic_array(self.get_clock().now().to_msg(),
-                                                    [status]))
+        self.pub_diag.publish(diag.array([status], stamp=self.get_clock().now().to_msg()))
 
 
 def main(args=None):

@@ -1,1 +1,1 @@
-"""ROS 2 nodes of sim_plant (thin rclpy wrappers; the logic is in sim_plant.sim_runtime)."""
+"""ROS 2 nodes of sim_plant (thin rclpy wrappers; the logic is in sim_plant.plant_runtime)."""

@@ -1,9 +1,7 @@
-"""Console-script entry point of the plant that a Ctrl-C at any moment of start-up stops
-cleanly: attitude_control's light entry helper (:func:`attitude_control.nodes.entry.run_main`)
-installs the note-only signal handlers before the node module (rclpy, numpy, numba) is
-imported; a signal noted during the imports ends the process with exit code 0.
+"""Console-script entry point of the plant (:func:`testbed_common.nodes.entry.run_main`: a
+Ctrl-C at any moment of start-up ends the process cleanly).
 """
-from attitude_control.nodes.entry import run_main
+from testbed_common.nodes.entry import run_main
 
 
 def plant():

@@ -1,11 +1,13 @@
 """ROS 2 node ``sim_plant``: the simulated testbed on the topic contract (docs/interfaces.md).
 
 Thin wrapper: the physics is :class:`sim_plant.plant.Plant`, the stepping protocol, command
-hold/timeout, e-stop and sensor sampling are :class:`sim_plant.sim_runtime.SimRuntime`, the
-parameters are validated by :mod:`sim_plant.ros_params`, the messages are built by
-:mod:`sim_plant.nodes.conversions`.
+hold/timeout, e-stop and sensor sampling are :class:`sim_plant.plant_runtime.SimRuntime`, the
+parameters are :data:`sim_plant.plant_schema.SCHEMA` (declared with
+testbed_common.nodes.parameters.NodeParameters, as every node of the suite declares its own)
+and build a :class:`sim_plant.plant_config.SimConfig`, the messages are built by
+:mod:`sim_plant.nodes.plant_messages`.
 
-Topics (relative names from ``attitude_control.nodes.topics``):
+Topics (relative names from ``testbed_common.nodes.topics``):
 
 * publishes ``imu/data_raw``, ``imu/mag`` (new readings only), ``wheels/state``, ``imu/data``
   (truth, optional) with sensor-data QoS; ``attitude/ground_truth`` (reliable); ``/clock``
@@ -15,7 +17,7 @@ Topics (relative names from ``attitude_control.nodes.topics``):
   volatile publisher reach it);
 * serves ``~/reset_estop`` (std_srvs/Trigger).
 
-Safety (:mod:`sim_plant.sim_runtime`): a true on ``estop`` latches 0 V; a false does not clear
+Safety (:mod:`sim_plant.plant_runtime`): a true on ``estop`` latches 0 V; a false does not clear
 it; ``~/reset_estop`` does, refused while a true arrived less than 1 s ago (steady clock).
 A steady 10 Hz timer counts the publishers on ``wheels/voltage_cmd``: more than one gives
 diagnostics ERROR ('more than one publisher on wheels/voltage_cmd', key
@@ -59,12 +61,12 @@ from std_srvs.srv import Trigger
 
 from testbed_common.nodes.parameters import NodeParameters
 
-from attitude_control import cdr_fields
-from attitude_control.nodes import topics
-from attitude_control.nodes.runner import run_node
-from sim_plant import ros_params
-from sim_plant.sim_runtime import SimRuntime
-from . import conversions as conv
+from testbed_common.cdr import fields as cdr_fields
+from testbed_common.nodes import topics
+from testbed_common.nodes.runner import run_node
+from sim_plant import plant_schema
+from sim_plant.plant_runtime import SimRuntime
+from . import plant_messages as conv
 
 NODE_NAME = 'sim_plant'
 CLOCK_QOS = QoSProfile(depth=10)          # reliable: reaches best-effort TimeSource readers too
@@ -140,28 +142,27 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _load_parameters(self, overrides):
-        """Declare the schema (ros_params.SCHEMA: file and override checks naming file, key and
-        rule), log the effective values, validate them with ros_params.load."""
-        self.params = NodeParameters(self, ros_params.SCHEMA, apply=self._on_change,
+        """Declare the schema (plant_schema.SCHEMA: file and override checks naming file, key
+        and rule), log the effective values, build the SimConfig (plant_schema.load: the
+        cross-parameter rules).
+        """
+        self.params = NodeParameters(self, plant_schema.SCHEMA, apply=self._on_change,
                                      overrides=overrides)
         self.params.log_effective()
         values = {n: v for n, v in self.params.values.items() if v is not None}
-        return ros_params.load(values, source=self._source())
+        return plant_schema.load(values, source=self._source())
 
     def _source(self):
         files = sorted({o for o in self.params.origin.values()
                         if o not in ('built-in default', 'set at run time')})
-        return ' + '.join(files) or ros_params.SOURCE
+        return ' + '.join(files) or plant_schema.SOURCE
 
     def _on_change(self, changes):
-        """Run-time change of the settable parameters (command_timeout_s): applied at the
-        next period; '' or the refusal."""
-        for name, value in changes.items():
-            if name == 'command_timeout_s':
-                try:
-                    self.rt.command_timeout_s = ros_params.check_command_timeout(value)
-                except ValueError as exc:
-                    return str(exc)
+        """Run-time change of the settable parameters (command_timeout_s, already within its
+        rule): applied at the next period; '' (nothing to refuse beyond the rule).
+        """
+        if 'command_timeout_s' in changes:
+            self.rt.command_timeout_s = changes['command_timeout_s']
         return ''
 
     # ------------------------------------------------------------------ inputs
@@ -220,7 +221,8 @@ class PlantNode(Node):
         """10 Hz (and on a command when the reader matched a second writer): more than one
         publisher on wheels/voltage_cmd stops applying commands. The count is the larger of
         the graph's (every writer, also one whose QoS cannot match) and the reader's matched
-        one (known before the graph cache lists the writer)."""
+        one (known before the graph cache lists the writer).
+        """
         count = max(self.count_publishers(self.sub_cmd.topic_name),
                     self.sub_cmd.get_publisher_count())
         changed = self.rt.set_command_publishers(count)
@@ -250,7 +252,8 @@ class PlantNode(Node):
     def _writers_matched(self):
         """Lockstep: every reader the graph lists on the plant's topics is matched to the plant's
         writer (the graph learns of a reader before the writer has matched it, and a volatile
-        writer never sends a sample published before the match: t0 would be lost to it)."""
+        writer never sends a sample published before the match: t0 would be lost to it).
+        """
         if self.cfg.time_mode != 'lockstep':
             return True
         return all(pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
@@ -259,7 +262,8 @@ class PlantNode(Node):
 
     def _has_subscriber(self, topic):
         """A subscriber is matched on ``topic``: for the plant's own topics the DataWriter's
-        matched count (the graph cache can list a reader before the writer has matched it)."""
+        matched count (the graph cache can list a reader before the writer has matched it).
+        """
         for pub in (self.pub_truth, self.pub_wheels, self.pub_raw, self.pub_mag, self.pub_clock,
                     self.pub_imu_data):
             if pub is not None and pub.topic_name.lstrip('/') == (
@@ -292,7 +296,8 @@ class PlantNode(Node):
     def _publish(self, snap):
         """Publish one instant. What the controller waits for goes first (the critical path of a
         lockstep period): wheels/state and imu/data, or the raw IMU samples when an estimator
-        makes imu/data; ground truth and /clock last."""
+        makes imu/data; ground truth and /clock last.
+        """
         msgs = self.msgs          # serialized messages (conversions.Outgoing)
         send = self._send
         wheels = msgs.joint_state(snap.stamp_ns, snap.wheel_position_rad,
@@ -302,7 +307,7 @@ class PlantNode(Node):
             send(self.pub_wheels, wheels)      # both built first: they leave back to back
             send(self.pub_imu_data, imu)
             wheels = None
-        # (the raw topics are only built when someone listens: ~0.1 ms per period otherwise)
+        # (the raw topics are only built when someone listens: they cost time every period)
         raw_heard = self.pub_raw.get_subscription_count() > 0
         mag_heard = self.pub_mag.get_subscription_count() > 0
         for stamp_ns, sample in snap.imu_raw:

@@ -1,7 +1,7 @@
 """A bag's tracking metrics and plots, the same as the scenario command's.
 
 The bag's messages go, in log order, through the same per-period join and metrics the graph
-runner uses live (:class:`~testbed_bringup.tick_join.TickJoiner`): the attitude from
+runner uses live (:class:`~testbed_bringup.period_join.TickJoiner`): the attitude from
 ``attitude/ground_truth`` when the bag has it (simulator runs), else from ``imu/data`` (the
 hardware: the estimate is all there is), against the recorded ``attitude/reference``, with the
 voltages of ``controller/voltage``. The period, transient and voltage limit come from the bag's
@@ -9,10 +9,10 @@ custom data (graph runs here record them) or are given.
 """
 import time
 
-from attitude_control.cdr_fields import CdrError
+from testbed_common.cdr.fields import CdrError
 
-from ..runner import RunResult
-from ..tick_join import TickJoiner
+from testbed_bringup.run_in_process import RunResult
+from testbed_bringup.period_join import TickJoiner
 from .contract import resolve, TOPICS
 from .reader import BagError
 
@@ -43,7 +43,7 @@ def _period_from_stamps(bag, topic):
 
 def evaluate(bag, period_s=None, transient_s=None, e_max_V=None, attitude='auto', record=True,
              namespace='', name=None, partial_ok=False):
-    """:class:`~testbed_bringup.runner.RunResult` of an opened bag.
+    """:class:`~testbed_bringup.run_in_process.RunResult` of an opened bag.
 
     Args:
         attitude: 'truth', 'imu' or 'auto' (truth when the bag has it).

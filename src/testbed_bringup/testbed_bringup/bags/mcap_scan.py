@@ -1,15 +1,16 @@
 """Serialized messages of an intact MCAP file, read chunk by chunk with ``struct``.
 
 Why by hand: rosbags' MCAP reader and the ``mcap`` library parse every record through
-file-like reads and build an object per record, about 4 us a message here; the replay harness
-reads three messages per control period, and that was a sixth of its time. This reads the
+file-like reads and build an object per record; the replay harness reads three messages per
+control period, and that was a large share of its time. This reads the
 summary with the ``mcap`` library (chunk index, channels), then each chunk's records straight
 from the decompressed bytes. It only handles the easy case -- a summary whose chunks do not
 overlap in time -- and returns None otherwise, so the caller falls back on rosbags (which also
 reports any damage). Record layout: the MCAP specification (opcode u8, length u64, content;
 Chunk 0x06: start u64, end u64, uncompressed size u64, crc u32, compression string, records
 length u64, records; Message 0x05: channel id u16, sequence u32, log time u64, publish time
-u64, data). ``test/bags/test_storage.py`` compares it with rosbags message for message.
+u64, data). ``src/testbed_bringup/test/test_storage.py`` compares it with rosbags message for
+message.
 """
 import struct
 
@@ -34,7 +35,8 @@ def _decompress(data, compression, size):
 def raw_messages(path, topics=None):
     """[(topic, log time ns, bytes)] of the channels of ``topics`` (None: all), in log-time
     order, or None when this file is not the easy case (no summary, overlapping chunks, a
-    record that does not parse)."""
+    record that does not parse).
+    """
     try:
         return _scan(path, topics)
     except (struct.error, ValueError, OSError):

@@ -1,26 +1,15 @@
-"""QoS profiles as plain values (:class:`QosValues`), converted to and from rosbags' ``Qos``
-(what metadata.yaml and the MCAP channel record) and rclpy's ``QoSProfile`` (duck-typed here:
-this module imports neither rclpy nor its enums)."""
-from dataclasses import dataclass
+"""QoS profiles as plain values (:class:`QosValues`, the contract's own), converted to and from
+rosbags' ``Qos`` (what metadata.yaml and the MCAP channel record) and rclpy's ``QoSProfile``
+(duck-typed here: this module imports neither rclpy nor its enums).
+"""
+from testbed_common.contract import PROFILES, QosValues  # noqa: F401 (part of this API)
 
 #: rmw's "infinite" duration (RMW_DURATION_INFINITE as rosbag2 writes it): sec, nsec.
 INFINITE = (9223372036, 854775807)
 
-
-@dataclass(frozen=True)
-class QosValues:
-    """A QoS profile: history 'keep_last'/'keep_all', depth, reliability 'reliable'/
-    'best_effort', durability 'volatile'/'transient_local'."""
-
-    reliability: str = 'reliable'
-    durability: str = 'volatile'
-    history: str = 'keep_last'
-    depth: int = 10
-
-
-SENSOR = QosValues('best_effort', 'volatile', 'keep_last', 5)      # qos_profile_sensor_data
-RELIABLE = QosValues('reliable', 'volatile', 'keep_last', 10)
-LATCHED = QosValues('reliable', 'transient_local', 'keep_last', 1)
+SENSOR = PROFILES['sensor']             # qos_profile_sensor_data
+RELIABLE = PROFILES['telemetry']        # reliable, volatile, keep last 10
+LATCHED = PROFILES['estop_latched']     # reliable, transient local, keep last 1
 
 
 def to_rosbags(v):
@@ -46,7 +35,8 @@ def from_profile(p):
 def adapted(offered):
     """What a recorder or player should use for a topic whose publishers offered ``offered``
     (a list of :class:`QosValues`), as rosbag2 does: best effort if any publisher is best
-    effort, transient local only if all of them are, deep enough not to drop a burst."""
+    effort, transient local only if all of them are, deep enough not to drop a burst.
+    """
     if not offered:
         return RELIABLE
     rel = 'best_effort' if any(o.reliability == 'best_effort' for o in offered) else 'reliable'

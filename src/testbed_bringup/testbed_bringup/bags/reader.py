@@ -3,7 +3,7 @@ or by ``ros2 bag record`` (metadata versions 4 to 9).
 
 Each storage file is opened on its own. ``rosbags`` reading a bag *directory* matches the QoS in
 metadata.yaml against the storage file's and silently returns no message of a topic where they
-differ, as real rosbag2 output can (CONVENTIONS.md, section E); opening the storage file itself
+differ, as real rosbag2 output can (docs/bags.md, "Reading"); opening the storage file itself
 returns them all. metadata.yaml still supplies the offered QoS, the counts it promises and the
 custom data.
 
@@ -25,7 +25,8 @@ SUFFIXES = {'.mcap': 'mcap', '.db3': 'sqlite3'}
 
 class BagError(Exception):
     """A bag cannot be read as asked. ``path`` is the file or directory, ``readable`` maps
-    topic -> number of messages that could be read (empty if none)."""
+    topic -> number of messages that could be read (empty if none).
+    """
 
     def __init__(self, path, problem, readable=None):
         self.path = Path(path)
@@ -41,7 +42,8 @@ class BagError(Exception):
 @dataclass
 class TopicInfo:
     """One topic of a bag: its type, the number of messages the bag promises, the QoS its
-    publishers offered (metadata.yaml's, else the storage file's) and the storage file's."""
+    publishers offered (metadata.yaml's, else the storage file's) and the storage file's.
+    """
 
     name: str
     msgtype: str
@@ -214,7 +216,8 @@ class Bag:
     def messages(self, topics=None, decode=True, partial_ok=False):
         """Yield (topic, log time ns, message) in log-time order per storage file, the files in
         order; ``decode=False`` gives the serialized CDR bytes. See the module docstring for
-        how damage is reported."""
+        how damage is reported.
+        """
         if topics is not None:
             self.require(topics)
         wanted = None if topics is None else set(topics)
@@ -248,7 +251,8 @@ class Bag:
 
     def _decoded(self, f, messages, decode, read, undecodable, problems, partial_ok):
         """(topic, t, message or bytes) of (topic, t, raw) of file ``f``, counted in ``read``;
-        a message that does not decode is an error (or, with ``partial_ok``, a problem)."""
+        a message that does not decode is an error (or, with ``partial_ok``, a problem).
+        """
         types = {name: info.msgtype for name, info in self.topics.items()}
         for topic, t, raw in messages:
             if decode:
@@ -349,7 +353,8 @@ def _describe(f, exc):
 
 def _mcap_records(f, problems):
     """The complete records of an MCAP file in file order, until the first damaged or missing
-    byte (noted in ``problems`` with its offset)."""
+    byte (noted in ``problems`` with its offset).
+    """
     from mcap.stream_reader import StreamReader
     with open(f, 'rb') as fh:
         try:

@@ -1,13 +1,14 @@
 """Replay a bag's controller inputs through the controller core, deterministically (no DDS).
 
 The bag's ``imu/data``, ``wheels/state`` and ``estop`` messages go, in their recorded order,
-through the controller node's own input handling (:class:`attitude_control.controller_inputs.
-ControllerInputs`) into a :class:`~attitude_control.runtime.ControllerRuntime` built from the
-node's parameters (:mod:`attitude_control.controller_params`); in simulated time a step runs
-whenever the node would run one. The commands the node would have published, in order, are
-paired with the bag's ``wheels/voltage_cmd``, which is in publication order too (one reliable
-publisher), by :class:`_Pairing`: the node's other commands -- re-sends of its first command
-before the loop starts, 0 V on e-stop and on shutdown -- are recognised and counted.
+through the controller node's own input handling (:class:`attitude_control.input_handling.
+ControllerInputs`) into a :class:`~attitude_control.controller_runtime.ControllerRuntime`
+built from the node's parameters (:mod:`attitude_control.controller_schema`); in simulated
+time a step runs whenever the node would run one. The commands the node would have
+published, in order, are paired with the bag's ``wheels/voltage_cmd``, which is in
+publication order too (one reliable publisher), by :class:`_Pairing`: the node's other
+commands -- re-sends of its first command before the loop starts, 0 V on e-stop and on
+shutdown -- are recognised and counted.
 
 Bags recorded by the graph runs here carry the controller's parameters in metadata.yaml
 (custom data ``testbed.controller_params``), so a replay needs nothing but the bag; other bags
@@ -20,10 +21,10 @@ import time
 import numpy as np
 import yaml
 
-from attitude_control import cdr_fields
-from attitude_control.controller_inputs import ControllerInputs
-from attitude_control.controller_params import build_runtime, parameter_values
-from attitude_control.runtime import finite_or_zero
+from testbed_common.cdr import fields as cdr_fields
+from attitude_control.input_handling import ControllerInputs
+from attitude_control.controller_schema import build_runtime, parameter_values
+from attitude_control.controller_runtime import finite_or_zero
 from .contract import resolve, WHEEL_NAMES
 from .reader import BagError
 
@@ -121,7 +122,7 @@ def replay(bag, params=None, overrides=None, namespace='', tolerance_V=1e-9):
     pairs = _Pairing(tolerance_V)
     rejected = {}
     t_wall = time.perf_counter()
-    # serialized messages, the needed fields read straight from the CDR (cdr_fields: 5-10x
+    # serialized messages, the needed fields read straight from the CDR (cdr_fields: much
     # faster than decoding whole messages); the e-stop's Bool decoded as usual
     for topic, t_ns, raw in bag.messages(wanted, decode=False):
         try:

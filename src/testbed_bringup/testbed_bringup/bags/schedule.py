@@ -30,7 +30,8 @@ def parse_remaps(rules, known):
 @dataclass
 class Schedule:
     """``items``: (due s from the start, output topic, bag topic, payload), sorted by due time;
-    ``t0_ns``: log time of the first message."""
+    ``t0_ns``: log time of the first message.
+    """
 
     items: list
     t0_ns: int

@@ -5,11 +5,22 @@ by default), sqlite3 on request. Every topic carries its Jazzy message definitio
 type hash and the QoS its publishers offered, so ``ros2 bag info`` and ``ros2 bag play`` on the
 lab PC read the bag and play each topic with a compatible QoS. Messages are written as
 serialized CDR, exactly as they were received.
+
+Version guard: by default (``lean=True``) messages go through a trimmed subclass of rosbags'
+writer (:func:`_lean_writer_class`) that reaches into rosbags internals (the MCAP writer's
+pending chunk, its channel statistics, ``close_chunk``, the Writer's counters). It is used only
+on a rosbags release listed in :data:`TESTED_ROSBAGS` -- where its output is stock rosbags',
+byte for byte (src/testbed_bringup/test/test_writer_parity.py) -- and only if those internals
+are there (:func:`trimmed_writer_supported`); otherwise the bag is written by rosbags' stock
+writer, after one warning on stderr that says why. A release joins :data:`TESTED_ROSBAGS` once
+that parity test passes on it.
 """
+import dataclasses
 import functools
 from pathlib import Path
 import struct
 
+from testbed_common import library_guard
 from .qos import to_rosbags
 from .typestore import jazzy
 
@@ -21,11 +32,89 @@ _MESSAGE = struct.Struct('<BQHIQQ')
 _MESSAGE_FIELDS = 2 + 4 + 8 + 8
 _CHUNK_LIMIT = 2 ** 20          # rosbags closes a chunk past 1 MiB
 
+#: rosbags releases the trimmed writer was written against; on them its output is stock
+#: rosbags', byte for byte (requirements.txt pins rosbags==0.11.9).
+TESTED_ROSBAGS = ('0.11.9',)
+#: What the trimmed writer reads or overrides, per rosbags class: (methods, instance
+#: attributes its ``__init__`` sets).
+ROSBAGS_INTERNALS = {
+    'Writer': (('write',), ('storage', 'counts', 'min_timestamp', 'max_timestamp')),
+    'McapWriter': (('write', 'close_chunk'),
+                   ('chunk', 'channel_stats', 'message_start_time', 'message_end_time')),
+}
+#: The fields of rosbags' pending MCAP chunk the trimmed writer fills.
+CHUNK_FIELDS = ('message_start_time', 'message_end_time', 'bio', 'msgs')
+
+
+@functools.cache
+def rosbags_version():
+    """Version of the installed distribution ``rosbags`` if it holds the imported
+    ``rosbags.rosbag2`` package, else None.
+    """
+    from rosbags import rosbag2
+    return library_guard.holding_version('rosbags', 'rosbags/rosbag2/__init__.py',
+                                         rosbag2.__file__)
+
+
+def missing_rosbags_internals():
+    """What the trimmed writer needs and the installed rosbags does not have, as text: the
+    methods and ``__init__``-set attributes of :data:`ROSBAGS_INTERNALS`, the pending chunk's
+    :data:`CHUNK_FIELDS`, the MCAP writer as the Writer's MCAP plugin, and its 1 MiB chunk
+    limit.
+    """
+    from rosbags.rosbag2 import storage_mcap, StoragePlugin, Writer
+    classes = {'Writer': Writer, 'McapWriter': getattr(storage_mcap, 'McapWriter', None)}
+    missing = []
+    for label, (methods, state) in ROSBAGS_INTERNALS.items():
+        cls = classes[label]
+        if cls is None:
+            missing.append(f'storage_mcap.{label}')
+            continue
+        init = getattr(getattr(cls, '__init__', None), '__code__', None)
+        named = set(init.co_names) if init is not None else set()
+        missing += [f'{label}.{name}' for name in methods if not hasattr(cls, name)]
+        missing += [f'{label}.{name}' for name in state if name not in named]
+    chunk = getattr(storage_mcap, 'PendingChunk', None)
+    fields = {f.name for f in dataclasses.fields(chunk)} if dataclasses.is_dataclass(chunk) \
+        else set()
+    missing += [f'PendingChunk.{name}' for name in CHUNK_FIELDS if name not in fields]
+    mcap_writer = classes['McapWriter']
+    if mcap_writer is not None:
+        if getattr(Writer, 'STORAGE_PLUGINS', {}).get(StoragePlugin.MCAP) is not mcap_writer:
+            missing.append('Writer.STORAGE_PLUGINS[MCAP] = McapWriter')
+        write = getattr(getattr(mcap_writer, 'write', None), '__code__', None)
+        if write is None or _CHUNK_LIMIT not in write.co_consts:
+            missing.append('McapWriter.write closing a chunk past 2**20 bytes')
+    return missing
+
+
+def trimmed_writer_supported():
+    """The version guard: (True, '') if the trimmed writer may write on the installed rosbags,
+    else (False, why): it may on a release of :data:`TESTED_ROSBAGS` that has every internal
+    it uses (:func:`missing_rosbags_internals`).
+    """
+    version = rosbags_version()
+    tested = ', '.join(TESTED_ROSBAGS)
+    if version not in TESTED_ROSBAGS:
+        return False, (f'rosbags is {version or "of an unknown version"}; the trimmed writer '
+                       f'is tested with rosbags {tested} only (it uses rosbags internals)')
+    missing = missing_rosbags_internals()
+    if missing:
+        return False, f'rosbags {version} lacks what the trimmed writer uses: ' + \
+            ', '.join(missing)
+    return True, ''
+
+
+def _warn_once(text):
+    """``text`` as one ``[WARN] [bag writer]`` line on stderr, once per process."""
+    library_guard.warn_once('bag writer', text)
+
 
 @functools.cache
 def _lean_writer_class():
-    """rosbags' ``Writer`` with two costs of its per-message path removed (rosbags==0.11.9;
-    the output is byte for byte stock rosbags', test/bags/test_storage.py):
+    """The ``Writer`` of rosbags with two costs of its per-message path removed (only where
+    :func:`trimmed_writer_supported`; the output is byte for byte stock rosbags',
+    src/testbed_bringup/test/test_writer_parity.py):
 
     * ``Writer.write`` searched its list of connections for every message (dataclass
       comparisons, up to one per topic): :class:`BagWriter` only writes to connections this
@@ -33,8 +122,7 @@ def _lean_writer_class():
     * the MCAP writer wrote each Message record's six fields through a fresh BytesIO, one
       ``int.to_bytes`` call each: here one ``struct`` pack.
 
-    Together about 24 -> 6 us a message, which the main job's recorder pays ~126 000 times
-    per 100 s run in the process that also monitors the loop.
+    The main job's recorder pays this per message in the process that also monitors the loop.
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.storage_mcap import McapWriter
@@ -91,10 +179,18 @@ class BagWriter:
 
     def __init__(self, path, storage='mcap', compress=True, custom_data=None, lean=True):
         """``lean``: rosbags' writer with its per-message overhead trimmed
-        (:func:`_lean_writer_class`); False: stock rosbags (the tests' reference)."""
+        (:func:`_lean_writer_class`) where the version guard allows it
+        (:func:`trimmed_writer_supported`; else stock rosbags after one warning); False: stock
+        rosbags (the tests' reference). ``trimmed`` tells which writes this bag.
+        """
         from rosbags.rosbag2 import (CompressionFormat, CompressionMode, StoragePlugin, Writer,
                                      WriterError)
-        writer_class = _lean_writer_class() if lean else Writer
+        self.trimmed = False
+        if lean:
+            self.trimmed, why = trimmed_writer_supported()
+            if not self.trimmed:
+                _warn_once(f"rosbags' stock writer instead of the trimmed one: {why}")
+        writer_class = _lean_writer_class() if self.trimmed else Writer
         if storage not in STORAGES:
             raise BagWriteError(f'{path}: unknown storage {storage!r} (one of {STORAGES})')
         self.path = Path(path)
@@ -116,7 +212,8 @@ class BagWriter:
 
     def add_topic(self, topic, msgtype, offered_qos=()):
         """Register ``topic`` (fully qualified) with its type and offered QoS
-        (:class:`~.qos.QosValues`); a topic is registered once."""
+        (:class:`~.qos.QosValues`); a topic is registered once.
+        """
         if topic in self._conns:
             return
         if msgtype not in self.typestore.types:

@@ -53,7 +53,8 @@ class Player:
 
     def wait_for_subscribers(self, timeout_s):
         """Wait until every topic has a subscriber (or the timeout passes); returns the topics
-        still without one."""
+        still without one.
+        """
         deadline = time.monotonic() + timeout_s
         while True:
             missing = [t for t, p in self.pubs.items() if p.get_subscription_count() == 0]
@@ -133,7 +134,7 @@ def main(argv=None):
     for p in bag.problems:
         print(f'warning: {args.bag}: {p}', file=sys.stderr)
     import rclpy
-    from attitude_control.nodes.runner import note_signals, tune_process_for_latency
+    from testbed_common.nodes.runner import note_signals, tune_process_for_latency
     tune_process_for_latency()
     signals = note_signals()
     rclpy.init(args=ros_args or None)

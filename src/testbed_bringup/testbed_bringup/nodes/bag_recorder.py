@@ -28,7 +28,8 @@ def message_class(msgtype):
 
 def rclpy_qos(v, depth=None, lossless=False):
     """rclpy QoSProfile of :class:`~testbed_bringup.bags.qos.QosValues`; ``lossless``: reliable
-    keep-all (a lockstep graph's writers are all reliable keep-all)."""
+    keep-all (a lockstep graph's writers are all reliable keep-all).
+    """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     if lossless:
         return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
@@ -115,7 +116,8 @@ class BagRecorder:
 
     def matched(self, topics):
         """Each of ``topics`` (contract names) that this recorder records is subscribed and
-        matched to a publisher."""
+        matched to a publisher.
+        """
         names = [contract.resolve(t, self.namespace) for t in topics]
         subs = [self._subs.get(n) for n in names if n in self.topics]
         return all(sub is not None and sub.get_publisher_count() >= 1 for sub in subs)
@@ -140,7 +142,7 @@ def main(argv=None):
     args, ros_args = ap.parse_known_args(argv)
     out = args.output or time.strftime('bag_%Y_%m_%d-%H_%M_%S')
     import rclpy
-    from attitude_control.nodes.runner import make_executor, note_signals
+    from testbed_common.nodes.runner import make_executor, note_signals
     signals = note_signals()
     rclpy.init(args=ros_args or None)
     node = rclpy.create_node('testbed_recorder')

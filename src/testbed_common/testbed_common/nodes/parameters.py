@@ -97,7 +97,8 @@ class NodeParameters:
         """A :class:`ParamError` for ``exc``, a node's own (cross-parameter) check whose message
         starts with the parameter's name ('rate_hz: ...'), prefixed with where that parameter
         came from (its file, 'command line', 'built-in default'), so that a refusal at start
-        names the file as the schema's own checks do."""
+        names the file as the schema's own checks do.
+        """
         text = str(exc)
         name = text.split(':', 1)[0].strip()
         source = self.origin.get(name)

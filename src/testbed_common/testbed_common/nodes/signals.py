@@ -3,8 +3,8 @@
 Light on purpose (only ``signal`` and ``threading``; no rclpy): the console-script entry
 points install these handlers before they import a node module (rclpy, numpy, numba: about a
 second of imports), so a Ctrl-C at any moment of start-up is noted instead of raising
-KeyboardInterrupt mid-import. Every package's runner uses them (attitude_control's
-``nodes/runner.py``, testbed_drivers' ``nodes/spin.py``).
+KeyboardInterrupt mid-import. The one runner uses them (:mod:`testbed_common.nodes.runner`,
+which every node, the drivers too, runs through).
 
 The first SIGINT or SIGTERM sets the event and calls the registered wakers (e.g.
 ``executor.wake``) so an executor that is between two waits returns at once. Every later one
@@ -58,7 +58,8 @@ def install():
 
 def ignore():
     """From now until the process exits, SIGINT and SIGTERM do nothing (the clean-up of a
-    runner: no signal may cut the safe stop, nor kill the process while it finalizes)."""
+    runner: no signal may cut the safe stop, nor kill the process while it finalizes).
+    """
     global _ignoring
     _ignoring = True
     if threading.current_thread() is not threading.main_thread():

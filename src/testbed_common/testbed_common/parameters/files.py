@@ -125,7 +125,8 @@ def flatten(mapping, prefix=''):
 
 def sections(path):
     """``[(node key, {flat name: value})]`` of a parameter file; ParamError naming the file on
-    anything rcl would not read as a parameter file."""
+    anything rcl would not read as a parameter file.
+    """
     try:
         with open(path, encoding='utf-8') as f:
             data = yaml.safe_load(f)
@@ -228,7 +229,8 @@ def node_values(paths, fqn):
     """``{flat name: value}`` that parameter files ``paths`` give the node named ``fqn``
     (later files and later sections win, as with ``--params-file``); no schema check. For
     tools that read a node's files (launchers, bridges): they match sections as rcl does
-    (``/**/name``, namespaces), which a plain ``doc['name']`` lookup does not."""
+    (``/**/name``, namespaces), which a plain ``doc['name']`` lookup does not.
+    """
     out = {}
     for path in paths:
         for key, values in sections(path):

@@ -229,7 +229,8 @@ class Schema:
     def resolve(self, given, origin, default_source='built-in default'):
         """Every parameter's value from ``given`` (``{name: value}``; ``origin[name]`` says where
         each came from) and the defaults; raises ParamError for an unknown name, a missing
-        required one or a broken rule. Returns ``(values, origin)``."""
+        required one or a broken rule. Returns ``(values, origin)``.
+        """
         origin = dict(origin)
         for name in given:
             if not self.known(name):
@@ -252,7 +253,8 @@ class Schema:
 
     def refuse_change(self, name, value):
         """'' if a run-time change of ``name`` to ``value`` passes its own rule, else why not
-        (unknown, read-only or the rule broken)."""
+        (unknown, read-only or the rule broken).
+        """
         if name in self.ignored:
             return f'{name}: fixed at start (restart the node to change it)'
         if name not in self.params:
@@ -265,7 +267,8 @@ class Schema:
 
     def markdown_table(self):
         """The docs table: parameter, type, unit, rule, default, run-time, description (free
-        texts made safe for a table cell: a '|' would end it)."""
+        texts made safe for a table cell: a '|' would end it).
+        """
         rows = ['| parameter | type | unit | rule | default | set at run time | description |',
                 '|---|---|---|---|---|---|---|']
         for name, p in self.params.items():

@@ -3,7 +3,7 @@
 Thin wrapper: all protocol and safety logic lives in
 :class:`testbed_drivers.sabertooth.bus.SabertoothDriverCore` (tested without ROS).
 
-Topics and services (relative names):
+Topics and services (relative names; names and QoS from :mod:`testbed_common.nodes.topics`):
   * ``wheels/voltage_cmd`` (std_msgs/Float64MultiArray, in): 3 voltages in volts, wheel order
     x, y, z; QoS reliable, volatile, keep last 10. One writer: the node checks the number of
     publishers on it at 10 Hz (steady clock); while there is more than one, the wheels get
@@ -40,28 +40,20 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
+from testbed_common.nodes import diagnostics as diag
+from testbed_common.nodes import topics
 from testbed_common.nodes.parameters import NodeParameters
-from testbed_drivers import diagnostics as diag
-from testbed_drivers.nodes.spin import run_driver
+from testbed_common.nodes.runner import run_node
 from testbed_drivers.sabertooth.bus import MULTIPLE_WRITERS, SabertoothDriverCore
 from testbed_drivers.sabertooth.config import SabertoothConfig
 from testbed_drivers.sabertooth.parameters import NODE_NAME, SCHEMA
 
-COMMAND_TOPIC = 'wheels/voltage_cmd'
-COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
 #: The two e-stop subscriptions (one callback): a latched publisher and ``ros2 topic pub``.
-ESTOP_QOS = (QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL),
-             QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE))
+ESTOP_QOS = (topics.ESTOP_QOS, topics.ESTOP_VOLATILE_QOS)
+#: Period of the check for a second writer on wheels/voltage_cmd, s (steady clock).
 WRITER_CHECK_PERIOD_S = 0.1
 
 
@@ -79,12 +71,12 @@ class SabertoothDriverNode(Node):
             raise self.params.error(exc) from None
         self.cfg = cfg
         self.params.log_effective()
-        self._cmd_sub = self.create_subscription(Float64MultiArray, COMMAND_TOPIC,
-                                                 self._on_cmd, COMMAND_QOS)
+        self._cmd_sub = self.create_subscription(Float64MultiArray, topics.VOLTAGE_CMD,
+                                                 self._on_cmd, topics.COMMAND_QOS)
         for qos in ESTOP_QOS:
-            self.create_subscription(Bool, 'estop', self._on_estop, qos)
-        self.create_service(Trigger, '~/reset_estop', self._on_reset_estop)
-        self.diag_pub = self.create_publisher(DiagnosticArray, diag.TOPIC, 10)
+            self.create_subscription(Bool, topics.ESTOP, self._on_estop, qos)
+        self.create_service(Trigger, topics.RESET_ESTOP_SERVICE, self._on_reset_estop)
+        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0 / cfg.rate_hz, self._on_tick, clock=steady)
         self.create_timer(values['diagnostics_period_s'], self._publish_diagnostics, clock=steady)
@@ -98,8 +90,9 @@ class SabertoothDriverNode(Node):
             + ', '.join(f'{a}/M{c}' for a, c in zip(cfg.wheel_addresses, cfg.wheel_channels)))
 
     def _apply_changes(self, changes):
-        """NodeParameters' run-time hook: the core checks the whole configuration and stages
-        the change for its next period ('' or the rule broken)."""
+        """The run-time hook of NodeParameters: the core checks the whole configuration and
+        stages the change for its next period ('' or the rule broken).
+        """
         return self.core.stage(changes)
 
     def _on_cmd(self, msg):
@@ -159,7 +152,8 @@ class SabertoothDriverNode(Node):
 
     def _publish_on_change(self):
         """/diagnostics at once when the level or the message changed (an e-stop, a second
-        writer, a link change, a reset), not only at the periodic rate."""
+        writer, a link change, a reset), not only at the periodic rate.
+        """
         level, message, _ = self.core.status()
         if (level, message) != self._last_diag:
             self._publish_diagnostics()
@@ -171,22 +165,23 @@ class SabertoothDriverNode(Node):
                          self.hardware_id, values)
         self.diag_pub.publish(diag.array([st], self.get_clock().now().to_msg()))
 
-    def shutdown_outputs(self):
-        """Command 0 V on every channel and close the port (safe to call repeatedly)."""
+    def shutdown(self):
+        """The safe stop: command 0 V on every channel, then close the port (run_node calls
+        it, with the context still valid, before ``destroy_node``; safe to call repeatedly).
+        Returns True if the zero went out on an open port.
+        """
         return self.core.shutdown()
 
 
 def main(args=None):
     """Entry point (console script ``sabertooth_driver``); returns the process exit code.
 
-    Spins until SIGINT or SIGTERM (nodes/spin.py), then ``shutdown_outputs()`` (0 V on every
-    channel, then close the port) with every further signal ignored, so a second Ctrl-C or
-    launch's SIGTERM cannot cut it; exit code 0 (2: bad configuration, 1: shutdown_outputs
-    raised).
+    :func:`testbed_common.nodes.runner.run_node` on the suite's executor: spins until SIGINT or
+    SIGTERM, then :meth:`SabertoothDriverNode.shutdown` (0 V on every channel, then close the
+    port) with every further signal ignored, so a second Ctrl-C or launch's SIGTERM cannot cut
+    it; exit code 0 (2: bad configuration, 1: the safe stop raised).
     """
-    return run_driver(SabertoothDriverNode, args, name=NODE_NAME, config_errors=(Exception,),
-                      config_code=2, config_prefix='bad configuration: ',
-                      safe_stop=SabertoothDriverNode.shutdown_outputs)
+    return run_node(SabertoothDriverNode, args, NODE_NAME)
 
 
 if __name__ == '__main__':

@@ -105,7 +105,8 @@ class EstopLatch:
     def message(self, active, now, key=None):
         """Take one e-stop message; return 'latched' (it just latched), 'true' (already
         latched), 'false' (counted, nothing else) or 'duplicate' (seen on the other
-        subscription)."""
+        subscription).
+        """
         if key is not None:
             if key in self._seen:
                 return 'duplicate'
@@ -197,7 +198,8 @@ class CommandGate:
 
     def link_restored(self):
         """The port was (re)opened (or the e-stop reset, or a second writer gone): forget the
-        old command, wait for a fresh one."""
+        old command, wait for a fresh one.
+        """
         self._volts = None
         self._stamp = None
         self.await_fresh = True
@@ -223,8 +225,10 @@ class CommandGate:
 
 
 @dataclass
-class Telemetry:
-    """Latest read-back value and its monotonic time stamp (seconds)."""
+class ReadBack:
+    """The latest value a Get request read back from the bus (battery V, current A or
+    temperature degC) and its monotonic time stamp (seconds).
+    """
 
     value: float = math.nan
     stamp: float = -math.inf
@@ -301,8 +305,8 @@ class SabertoothBus:
         return p.encode_get(address, get_type, p.TYPE_MOTOR, number, self.crc)
 
 
-# Scaled Get replies: battery in 0.1 V, current in 0.1 A, temperature in degC (NOTES 1.6/1.7,
-# the packet-serial scaling is UNCONFIRMED and assumed equal to plain text).
+# Scaled Get replies: battery in 0.1 V, current in 0.1 A, temperature in degC (the
+# packet-serial scaling is unconfirmed and assumed equal to the plain-text protocol's).
 BATTERY_SCALE_V = 0.1
 CURRENT_SCALE_A = 0.1
 TEMPERATURE_SCALE_C = 1.0
@@ -356,7 +360,8 @@ class SabertoothDriverCore:
     def on_estop(self, active, now=None, key=None):
         """One ``estop`` message (see :class:`EstopLatch`); when it latches, zero is written
         at once (not at the next period). Returns the latch's verdict ('latched', 'true',
-        'false', 'duplicate')."""
+        'false', 'duplicate').
+        """
         now = self.clock() if now is None else now
         verdict = self.gate.latch.message(bool(active), now, key)
         if verdict == 'latched':
@@ -365,7 +370,8 @@ class SabertoothDriverCore:
 
     def reset_estop(self, now=None):
         """``(success, message)``: clear the e-stop latch (refused while a ``true`` is younger
-        than :data:`ESTOP_HOLD_S`); once cleared, 0 V until a new command arrives."""
+        than :data:`ESTOP_HOLD_S`); once cleared, 0 V until a new command arrives.
+        """
         ok, message = self.gate.latch.reset(self.clock() if now is None else now)
         if ok and message.startswith('e-stop cleared'):
             self.gate.link_restored()
@@ -374,7 +380,8 @@ class SabertoothDriverCore:
     def set_command_publishers(self, count):
         """The number of publishers on the command topic (the node's 10 Hz check). Returns
         'conflict' when it has just gone above one (zero written at once), 'resolved' when
-        it has just come back to one or none (0 V until a new command), else None."""
+        it has just come back to one or none (0 V until a new command), else None.
+        """
         self.command_publishers = int(count)
         conflict = self.command_publishers > 1
         if conflict == self.gate.writers_conflict:
@@ -390,7 +397,8 @@ class SabertoothDriverCore:
     def stage(self, changes):
         """Stage a run-time parameter change (``{name: value}``, each within its own rule):
         '' if the whole configuration stays valid (it takes effect at the next
-        :meth:`step`), else the rule it breaks."""
+        :meth:`step`), else the rule it breaks.
+        """
         bad = sorted(set(changes) - set(RUNTIME))
         if bad:
             return f'{bad[0]}: cannot change while the driver runs'
@@ -505,7 +513,7 @@ class SabertoothDriverCore:
                 v = pkt.value * TEMPERATURE_SCALE_C
             else:
                 v = float(pkt.value)
-            self.telemetry[key] = Telemetry(v, now)
+            self.telemetry[key] = ReadBack(v, now)
 
     def shutdown(self):
         """Write zero to every channel (best effort) and close the port."""

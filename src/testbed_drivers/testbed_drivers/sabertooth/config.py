@@ -61,19 +61,22 @@ class SabertoothConfig:
     @classmethod
     def from_values(cls, values):
         """The config of the node's parameter values (``{name: value}``, the schema's names;
-        the node-only ones are left out)."""
+        the node-only ones are left out).
+        """
         return cls(**{f.name: values[f.name] for f in fields(cls)})
 
     def changed(self, changes):
         """A validated copy with ``changes`` (``{field: value}``) applied; ValueError naming
-        the parameter if the result breaks a rule."""
+        the parameter if the result breaks a rule.
+        """
         return replace(self, **changes).validate()
 
     def validate(self):
         """Raise ``ValueError`` naming the parameter if anything is wrong; return self.
 
         First every field's own rule (the schema's; values are normalized: integers, floats,
-        lists), then the rules across fields."""
+        lists), then the rules across fields.
+        """
         for f in fields(self):
             p = SCHEMA[f.name]
             value, why = p.normalize(getattr(self, f.name))

@@ -1,11 +1,11 @@
 """Check values of the Sabertooth packet protocols (pure functions, no I/O).
 
 * :func:`checksum7` - the 7-bit checksum of the legacy and the new checksum-protected
-  packet serial: ``sum(bytes) & 0x7F`` (NOTES 1.4, 1.6).
+  packet serial: ``sum(bytes) & 0x7F``.
 * :func:`crc7` - the CRC-7 of the first three bytes of a CRC-protected packet: reflected,
-  init 0x7F, polynomial 0x76, final XOR 0x7F (NOTES 1.6, DE USBSabertoothCRC7).
+  init 0x7F, polynomial 0x76, final XOR 0x7F (Dimension Engineering's USBSabertoothCRC7).
 * :func:`crc14` - the CRC-14 of the data bytes after the first check byte: reflected,
-  init 0x3FFF, polynomial 0x22F0, final XOR 0x3FFF (NOTES 1.6, DE USBSabertoothCRC14).
+  init 0x3FFF, polynomial 0x22F0, final XOR 0x3FFF (Dimension Engineering's USBSabertoothCRC14).
 """
 
 

@@ -1,6 +1,7 @@
 """Sabertooth 2x32 packet serial protocols: encoders and a resynchronising stream decoder.
 
-Pure Python, no I/O, no rclpy. Two protocols (NOTES 1.4 and 1.6):
+Pure Python, no I/O, no rclpy. Two protocols (Dimension Engineering: the Sabertooth 2x32
+manual's packetized serial, and the USB Sabertooth packet serial reference):
 
 New ("USB Sabertooth") packet serial, Set (command 40) / Get (command 41), reply 73::
 
@@ -57,7 +58,7 @@ FULL_SCALE = 2047          # meaningful motor range: -2047 full reverse .. +2047
 SHUTDOWN_ON_VALUE = 2048   # DE library: shutDown(on) sends 2048, off sends 0
 INFINITE_TIMEOUT_MS = -1   # Set TIMEOUT: -1 disables the serial timeout, 0 = DEScribe setting
 
-# Legacy commands (NOTES 1.4)
+# Legacy commands (the 2x32 manual's packetized serial)
 LEGACY_M1_FORWARD = 0
 LEGACY_M1_BACKWARD = 1
 LEGACY_MIN_VOLTAGE = 2

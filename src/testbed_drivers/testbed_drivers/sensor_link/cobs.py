@@ -1,9 +1,9 @@
-"""Consistent Overhead Byte Stuffing (COBS), Cheshire & Baker 1999.
+r"""Consistent Overhead Byte Stuffing (COBS), Cheshire & Baker 1999.
 
 Written by hand instead of using the PyPI ``cobs`` package: the algorithm is ~30 lines, and the
 Python and firmware (firmware/lib/sensor_link.c) encoders must produce identical bytes, which is
 easiest to guarantee with two transcriptions of the same loop. Encoded data contains no 0x00 byte;
-frames on the wire are ``cobs_encode(frame) + b'\\x00'``. Blocks are at most 254 data bytes
+frames on the wire are ``cobs_encode(frame) + b'\x00'``. Blocks are at most 254 data bytes
 (code byte 0xFF = 254 data bytes, no implied zero).
 """
 

@@ -21,6 +21,8 @@ from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
+from testbed_common.validation import ConfigError
+
 STANDARD_GRAVITY_M_S2 = 9.80665
 DEG_TO_RAD = math.pi / 180.0
 GAUSS_TO_TESLA = 1e-4
@@ -61,8 +63,10 @@ MAG_OVERFLOW = -4096
 MAG_NOISE_FLOOR_GAUSS = 2e-3
 
 
-class ConfigError(ValueError):
-    """A configuration value the hardware cannot have; ``parameter`` names it."""
+class HardwareConfigError(ConfigError):
+    """A configuration value the hardware cannot have; ``parameter`` names it (a parameter or
+    a register of a hello frame). A :class:`testbed_common.validation.ConfigError`.
+    """
 
     def __init__(self, parameter: str, message: str):
         super().__init__(f'{parameter}: {message}')
@@ -94,31 +98,39 @@ class Gy80Config:
     def __post_init__(self):
         """Reject values the chips do not have (names the offending field)."""
         if self.gyro_full_scale_dps not in GYRO_SENSITIVITY_DPS_PER_LSB:
-            raise ConfigError('gyro_full_scale_dps', f'{self.gyro_full_scale_dps} dps is not a '
-                              f'L3G4200D range (choose {_choices(GYRO_FS_BITS)})')
+            raise HardwareConfigError(
+                'gyro_full_scale_dps', f'{self.gyro_full_scale_dps} dps is not a '
+                f'L3G4200D range (choose {_choices(GYRO_FS_BITS)})')
         if self.gyro_odr_hz not in GYRO_CUTOFF_HZ:
-            raise ConfigError('gyro_odr_hz', f'{self.gyro_odr_hz} Hz is not a L3G4200D ODR '
-                              f'(choose {_choices(GYRO_CUTOFF_HZ)})')
+            raise HardwareConfigError(
+                'gyro_odr_hz', f'{self.gyro_odr_hz} Hz is not a L3G4200D ODR '
+                f'(choose {_choices(GYRO_CUTOFF_HZ)})')
         if self.gyro_cutoff_hz not in GYRO_CUTOFF_HZ[self.gyro_odr_hz]:
-            raise ConfigError('gyro_cutoff_hz', f'{self.gyro_cutoff_hz} Hz is not a cut-off of '
-                              f'ODR {self.gyro_odr_hz} Hz (choose '
-                              f'{_choices(sorted(set(GYRO_CUTOFF_HZ[self.gyro_odr_hz])))})')
+            raise HardwareConfigError(
+                'gyro_cutoff_hz', f'{self.gyro_cutoff_hz} Hz is not a cut-off of '
+                f'ODR {self.gyro_odr_hz} Hz (choose '
+                f'{_choices(sorted(set(GYRO_CUTOFF_HZ[self.gyro_odr_hz])))})')
         if self.accel_range_g not in ACCEL_RANGE_BITS:
-            raise ConfigError('accel_range_g', f'+-{self.accel_range_g} g is not an ADXL345 '
-                              f'range (choose {_choices(ACCEL_RANGES_G)})')
+            raise HardwareConfigError(
+                'accel_range_g', f'+-{self.accel_range_g} g is not an ADXL345 '
+                f'range (choose {_choices(ACCEL_RANGES_G)})')
         if float(self.accel_odr_hz) not in ACCEL_ODR_CODES:
-            raise ConfigError('accel_odr_hz', f'{self.accel_odr_hz} Hz is not an ADXL345 ODR '
-                              f'(choose {_choices(sorted(ACCEL_ODR_CODES))})')
+            raise HardwareConfigError(
+                'accel_odr_hz', f'{self.accel_odr_hz} Hz is not an ADXL345 ODR '
+                f'(choose {_choices(sorted(ACCEL_ODR_CODES))})')
         if self.mag_gain_lsb_per_gauss not in MAG_GAIN_LSB_PER_GAUSS:
-            raise ConfigError('mag_gain_lsb_per_gauss', f'{self.mag_gain_lsb_per_gauss} LSB/G '
-                              f'is not in the HMC5883L gain table '
-                              f'({_choices(MAG_GAIN_LSB_PER_GAUSS)})')
+            raise HardwareConfigError(
+                'mag_gain_lsb_per_gauss', f'{self.mag_gain_lsb_per_gauss} LSB/G '
+                f'is not in the HMC5883L gain table '
+                f'({_choices(MAG_GAIN_LSB_PER_GAUSS)})')
         if float(self.mag_odr_hz) not in MAG_ODR_HZ:
-            raise ConfigError('mag_odr_hz', f'{self.mag_odr_hz} Hz is not an HMC5883L ODR '
-                              f'(choose {_choices(MAG_ODR_HZ)})')
+            raise HardwareConfigError(
+                'mag_odr_hz', f'{self.mag_odr_hz} Hz is not an HMC5883L ODR '
+                f'(choose {_choices(MAG_ODR_HZ)})')
         if self.mag_averaging not in MAG_AVERAGING:
-            raise ConfigError('mag_averaging', f'{self.mag_averaging} is not an HMC5883L '
-                              f'averaging count (choose {_choices(MAG_AVERAGING)})')
+            raise HardwareConfigError(
+                'mag_averaging', f'{self.mag_averaging} is not an HMC5883L '
+                f'averaging count (choose {_choices(MAG_AVERAGING)})')
 
     # ---- register images (what the firmware writes, what the hello frame reports) ----
     def registers(self) -> Dict[str, int]:
@@ -143,21 +155,23 @@ class Gy80Config:
     def from_registers(cls, l3g_ctrl_reg1: int, l3g_ctrl_reg4: int, adxl_bw_rate: int,
                        adxl_data_format: int, hmc_cra: int, hmc_crb: int,
                        **_ignored) -> 'Gy80Config':
-        """Decode register values (e.g. a hello frame). Raises ConfigError naming the register."""
+        """Decode register values (e.g. a hello frame); HardwareConfigError naming the register."""
         fs_bits = (l3g_ctrl_reg4 >> 4) & 0b11
         fs = 2000 if fs_bits == 0b11 else {v: k for k, v in GYRO_FS_BITS.items()}[fs_bits]
         if l3g_ctrl_reg4 & 0x40:
-            raise ConfigError('l3g_ctrl_reg4', f'0x{l3g_ctrl_reg4:02X}: BLE = 1 (big-endian) '
-                              'is not supported')
+            raise HardwareConfigError(
+                'l3g_ctrl_reg4', f'0x{l3g_ctrl_reg4:02X}: BLE = 1 (big-endian) '
+                'is not supported')
         odr = GYRO_ODR_HZ[(l3g_ctrl_reg1 >> 6) & 0b11]
         cutoff = GYRO_CUTOFF_HZ[odr][(l3g_ctrl_reg1 >> 4) & 0b11]
         rate_code = adxl_bw_rate & 0x0F
         accel_odr = {v: k for k, v in ACCEL_ODR_CODES.items()}.get(rate_code)
         if accel_odr is None:
-            raise ConfigError('adxl_bw_rate', f'0x{adxl_bw_rate:02X}: rate code below 6.25 Hz')
+            raise HardwareConfigError(
+                'adxl_bw_rate', f'0x{adxl_bw_rate:02X}: rate code below 6.25 Hz')
         do = (hmc_cra >> 2) & 0b111
         if do >= len(MAG_ODR_HZ):
-            raise ConfigError('hmc_cra', f'0x{hmc_cra:02X}: DO = 7 is reserved')
+            raise HardwareConfigError('hmc_cra', f'0x{hmc_cra:02X}: DO = 7 is reserved')
         return cls(
             gyro_full_scale_dps=fs, gyro_odr_hz=odr, gyro_cutoff_hz=cutoff,
             accel_range_g=ACCEL_RANGES_G[adxl_data_format & 0b11],
@@ -219,18 +233,20 @@ class Gy80Config:
 def rotation_matrix(values: Sequence[float], parameter: str, tol: float = 1e-6) -> np.ndarray:
     """Validate a row-major 3x3 axis map: orthonormal with determinant +1 (no reflection)."""
     if len(values) != 9:
-        raise ConfigError(parameter, f'needs 9 numbers (row-major 3x3), got {len(values)}')
+        raise HardwareConfigError(parameter, f'needs 9 numbers (row-major 3x3), got {len(values)}')
     r = np.asarray(values, dtype=float).reshape(3, 3)
     if not np.all(np.isfinite(r)):
-        raise ConfigError(parameter, 'contains a non-finite number')
+        raise HardwareConfigError(parameter, 'contains a non-finite number')
     err = np.abs(r @ r.T - np.eye(3)).max()
     if err > tol:
-        raise ConfigError(parameter, f'is not a rotation: R R^T differs from I by {err:.3g} '
-                          '(rows must be orthonormal, e.g. a signed permutation)')
+        raise HardwareConfigError(
+            parameter, f'is not a rotation: R R^T differs from I by {err:.3g} '
+            '(rows must be orthonormal, e.g. a signed permutation)')
     det = np.linalg.det(r)
     if det < 0:
-        raise ConfigError(parameter, 'is a reflection (det = -1), not a rotation: the chips are '
-                          'right-handed, flip the sign of one more row')
+        raise HardwareConfigError(
+            parameter, 'is a reflection (det = -1), not a rotation: the chips are '
+            'right-handed, flip the sign of one more row')
     return r
 
 

@@ -3,7 +3,8 @@
 
 The schema is the only place of a default. Per-parameter rules are here (type, length,
 bounds, the chips' range tables, rotations, an invertible soft-iron matrix, distinct wheel
-names); the rules across parameters (the back-off order) are checked by the node.
+names); the rules across parameters (the back-off order, :func:`cross_check`) are checked by
+the driver core (:class:`testbed_drivers.sensor_link.core.SensorLinkCore`).
 
 Required (no safe default): ``port`` (which device is the sensor board is the lab's udev
 rule) and ``wheel_directions`` (the encoder wiring: a wrong sign gives a wheel speed of the
@@ -18,10 +19,11 @@ read-only.
 """
 import numpy as np
 
-from testbed_common.parameters.schema import Param, ParamError, REQUIRED, Schema
-from testbed_drivers.sensor_link.gy80 import (ACCEL_RANGES_G, ConfigError,
-                                              GYRO_SENSITIVITY_DPS_PER_LSB,
-                                              MAG_GAIN_LSB_PER_GAUSS, rotation_matrix)
+from testbed_common.parameters.schema import Param, REQUIRED, Schema
+from testbed_common.validation import ConfigError
+from testbed_drivers.sensor_link.gy80 import (ACCEL_RANGES_G, GYRO_SENSITIVITY_DPS_PER_LSB,
+                                              HardwareConfigError, MAG_GAIN_LSB_PER_GAUSS,
+                                              rotation_matrix)
 
 NODE_NAME = 'sensor_link_driver'
 # Standard termios rates plus the AVR-exact 250k/500k/1M (16 MHz / 16 / n); 57600 is the
@@ -45,7 +47,7 @@ def _text(values):
 def _rotation(v):
     try:
         rotation_matrix(v, 'axes')
-    except ConfigError as exc:
+    except HardwareConfigError as exc:
         return str(exc).split(': ', 1)[1]
     return ''
 
@@ -147,21 +149,12 @@ SCHEMA = Schema(NODE_NAME, {
 })
 
 
-class BadParameter(ConfigError, ParamError):
-    """A refused configuration of the node: both a ConfigError (what the node has always
-    raised) and a ParamError (what every schema-checked node raises); the message names the
-    source (file, command line), the parameter and the rule."""
-
-    def __init__(self, error, parameter=None):
-        ValueError.__init__(self, str(error))
-        self.parameter = parameter
-
-
 def cross_check(values):
-    """The rules across parameters: ConfigError naming the parameter, or None."""
+    """The rules across parameters: None, or a ConfigError whose message starts with the
+    parameter's name.
+    """
     if values['reconnect_backoff_max_s'] < values['reconnect_backoff_initial_s']:
-        raise ConfigError('reconnect_backoff_max_s',
-                          f'{values["reconnect_backoff_max_s"]:g} s is below '
-                          f'reconnect_backoff_initial_s = '
+        raise ConfigError(f'reconnect_backoff_max_s: {values["reconnect_backoff_max_s"]:g} s is '
+                          f'below reconnect_backoff_initial_s = '
                           f'{values["reconnect_backoff_initial_s"]:g} s (rule: '
                           f'reconnect_backoff_max_s >= reconnect_backoff_initial_s)')
