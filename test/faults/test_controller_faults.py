@@ -508,8 +508,9 @@ def test_dead_plant_gives_zero_and_the_watchdog_fault(sim):
     m = WATCHDOG_TEXT.search(fault.message)
     assert m, fault.message
     age = float(m.group(1) or m.group(2))
-    # the controller's own measure: never before the limit (gross delays only above it)
-    assert STEADY_TIMEOUT_S < age <= 10 * (STEADY_TIMEOUT_S + WATCH_PERIOD_S), age
+    # the controller's own measure: never before the limit (gross delays only above it); the
+    # text rounds the age to 0.01 s, so an age just over the limit reads as the limit itself
+    assert STEADY_TIMEOUT_S <= age <= 10 * (STEADY_TIMEOUT_S + WATCH_PERIOD_S), age
     # order: volts up to the last input's period, then only 0 V, at the frozen time
     g.wait_commands(t_stop, n=1)
     seq = g.periods(after_ns=last_ns - SETTLE * PERIOD_NS, since=t_ready - 30.0)
