@@ -119,6 +119,11 @@ def make_period_stepper(params):
     from . import compiled_plant as kernel
     from .integrator import rk4_zoh
     P = kernel.pack_params(params)
+    # load (or, the first time on a machine, compile: seconds) the kernel now, not in the first
+    # period of a run: a lockstep plant that compiles there lets the controller's first
+    # periods pass unmatched (same argument types as step() below)
+    kernel.rk4_period(np.array([1.0] + [0.0] * 9), np.zeros(3), np.zeros((3, 3)), np.zeros(3),
+                      P, 0.01, 1)
 
     def reference_rhs(x, e, tau):
         dq, dw, dW = derivative_reference(params, from_flat(x), e, tau)
